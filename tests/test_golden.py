@@ -3,7 +3,10 @@ them is seen (issues 10 and 11: refactors must be provably behaviour-neutral).
 
 The values were measured on main before the redesign with
 ``omegaturn simulate examples/NAME.json --json`` (quasi-static, hard ground, 64 steps, closed-form
-link friction). If a change moves one of them on purpose (a physics fix), update the number here in
+link friction). The balance is now solved past the tolerance to a residual of 1e-13 ("polish",
+issue 10's start-up work): that moved them by 1.2e-7 deg and 3e-10 BL (omega turn), 3e-8 deg
+(offset turn), from answers that were within the tolerance 1e-7 to answers that no longer depend on
+the path to them (compiled or numpy kernel, warm or cold start). If a change moves one of them on purpose (a physics fix), update the number here in
 the same commit and say why in its message.
 """
 
@@ -17,16 +20,17 @@ from omegaturn.quasistatic import simulate
 
 # (rotation deg per cycle, displacement body lengths per cycle)
 GOLDEN_QS = {
-    "omega_turn": (85.16482651260812, 0.13252727130603328),
-    "serpenoid": (0.0, 0.011365411862753218),
-    "offset_turn": (12.059048153849183, 0.013489638749792176),
+    "omega_turn": (85.16482662866872, 0.13252727103719159),
+    "serpenoid": (0.0, 0.011365411862178392),
+    "offset_turn": (12.059048123452557, 0.01348963873324204),
 }
 
 
 @pytest.mark.parametrize("name", sorted(GOLDEN_QS))
 def test_examples_hard_ground(name):
-    """Tolerance 1e-9 deg / 1e-9 BL: the Newton iteration converges quadratically to ~1e-13 in the
-    body velocity; 1e-9 leaves room for floating-point reordering only, not for a changed model."""
+    """Tolerance 1e-9 deg / 1e-9 BL: the balance is polished to a relative residual of 1e-13, so the
+    body velocities are within ~1e-13 of the minimizer (the compiled and the numpy kernel agree to
+    6e-13 deg here); 1e-9 leaves room for floating-point reordering only, not for a changed model."""
     gait, robot = load_gait(f"examples/{name}.json")
     res = simulate(gait, robot)
     rot, disp = GOLDEN_QS[name]

@@ -21,8 +21,8 @@ from omegaturn.robot import chain_kinematics, joint_limit_margin, self_collision
 from omegaturn.robots import DEFAULT_PRESET, PRESETS, get_robot, preset
 
 # The golden numbers of tests/test_golden.py (rotation deg, displacement BL per cycle).
-GOLDEN_QS = {"omega_turn": (85.16482651260812, 0.13252727130603328),
-             "offset_turn": (12.059048153849183, 0.013489638749792176)}
+GOLDEN_QS = {"omega_turn": (85.16482662866872, 0.13252727103719159),
+             "offset_turn": (12.059048123452557, 0.01348963873324204)}
 
 EQUAL = dict(n_joints=8, link_lengths_m=(0.14,) * 9, link_widths_m=(0.05,) * 9,
              joint_limits=(math.pi / 2,) * 8, link_masses_kg=(0.2,) * 9)

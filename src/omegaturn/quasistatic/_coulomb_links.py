@@ -80,6 +80,9 @@ __all__ = ["KAPPA", "N_GAUSS", "link_elements", "link_integrals", "solve_links",
 KAPPA = 0.2
 #: Gauss-Legendre points of the nearly-translating branch.
 N_GAUSS = 6
+#: ``polish``: most full Newton steps past the tolerance, and the residual at which they stop.
+POLISH = 3
+POLISH_FLOOR = 1e-13
 _XG, _WG = np.polynomial.legendre.leggauss(N_GAUSS)
 
 
@@ -321,8 +324,38 @@ def _newton(c, t, uc, da, W, L, xi, eps, rtol, iters, length, buf, trial, step):
 
 
 @_njit
+def _polish(c, t, uc, da, W, L, xi, eps, length, buf, trial, step):
+    """Full Newton steps past the tolerance: while the residual is above ``POLISH_FLOOR``, a full
+    step is kept when it passes Armijo and lowers the residual (at most ``POLISH`` steps), so the
+    answer is the minimizer of the smoothed dissipation to about 1e-13 whatever the path to it
+    (warm or cold start, this kernel or :mod:`._coulomb_links_np`). Returns the final residual."""
+    r = _rel(buf, length)
+    for _ in range(POLISH):
+        if r <= POLISH_FLOOR:
+            break
+        g0 = buf[1]
+        g1 = buf[2]
+        g2 = buf[3]
+        solve_sym3(buf[4], buf[5], buf[6], buf[7], buf[8], buf[9], -g0, -g1, -g2, step)
+        slope = g0 * step[0] + g1 * step[1] + g2 * step[2]
+        if not slope < 0.0:
+            break
+        _eval(c, t, uc, da, W, L, xi[0] + step[0], xi[1] + step[1], xi[2] + step[2], eps, trial)
+        rn = _rel(trial, length)
+        if not (armijo_ok(trial[0], buf[0], 1.0, slope) and rn < r):
+            break
+        xi[0] += step[0]
+        xi[1] += step[1]
+        xi[2] += step[2]
+        for k in range(11):
+            buf[k] = trial[k]
+        r = rn
+    return r
+
+
+@_njit
 def _solve_one(c, t, uc, da, W, L, xi, st_eps, st_rtol, st_iters, length, speed, buf, trial, step,
-               warm):
+               warm, polish):
     """One time step, xi updated in place. Returns the final relative residual.
 
     As in ``_coulomb_points._solve_one``: a warm start first tries Newton directly at the final
@@ -336,7 +369,7 @@ def _solve_one(c, t, uc, da, W, L, xi, st_eps, st_rtol, st_iters, length, speed,
         x1 = xi[1]
         x2 = xi[2]
         if _newton(c, t, uc, da, W, L, xi, eps_final, st_rtol[n_st - 1], 6, length, buf, trial, step) == 1:
-            return _rel(buf, length)
+            return _polish(c, t, uc, da, W, L, xi, eps_final, length, buf, trial, step) if polish else _rel(buf, length)
         xi[0] = x0
         xi[1] = x1
         xi[2] = x2
@@ -345,11 +378,13 @@ def _solve_one(c, t, uc, da, W, L, xi, st_eps, st_rtol, st_iters, length, speed,
         rtol = st_rtol[k]
         iters = st_iters[k]
         _newton(c, t, uc, da, W, L, xi, eps, rtol, iters, length, buf, trial, step)
-    return _rel(buf, length)  # buf holds the terms at the final xi and smoothing speed
+    if polish:  # buf holds the terms at the final xi and smoothing speed
+        return _polish(c, t, uc, da, W, L, xi, eps_final, length, buf, trial, step)
+    return _rel(buf, length)
 
 
 @_njit
-def _solve_all(c, t, uc, da, W, L, st_eps, st_rtol, st_iters, xi_out, res_out):
+def _solve_all(c, t, uc, da, W, L, st_eps, st_rtol, st_iters, polish, xi_out, res_out):
     """Solve every (gait, step). c, t, uc: (M, T, NL, 2); da, W: (M, T, NL); L: (NL,) lengths."""
     M, T = c.shape[0], c.shape[1]
     buf = np.empty(11)
@@ -378,7 +413,7 @@ def _solve_all(c, t, uc, da, W, L, st_eps, st_rtol, st_iters, xi_out, res_out):
             if not warm:
                 viscous_start(ck, uk, dk, wk, j2, xi)
             res_out[m, k] = _solve_one(ck, tk, uk, dk, wk, L, xi, st_eps, st_rtol, st_iters, length,
-                                       speed, buf, trial, step, warm)
+                                       speed, buf, trial, step, warm, polish)
             xi_out[m, k, 0] = xi[0]
             xi_out[m, k, 1] = xi[1]
             xi_out[m, k, 2] = xi[2]
@@ -518,7 +553,7 @@ def link_integrals(c, t, uc, dalpha, load, length, xi, eps):
     return out[:, 0], dout, out[:, 1:4], H, out[:, 10]
 
 
-def solve_links(c, t, uc, dalpha, load, *, link_length, stages, tol, max_iter):
+def solve_links(c, t, uc, dalpha, load, *, link_length, stages, tol, max_iter, polish=True):
     """Body velocities from per-link elements (see :func:`link_elements`).
 
     Returns xi (..., T, 3) and the relative residual (..., T).
@@ -537,12 +572,12 @@ def solve_links(c, t, uc, dalpha, load, *, link_length, stages, tol, max_iter):
     xi = np.empty(cm.shape[:2] + (3,))
     res = np.empty(cm.shape[:2])
     _solve_all(cm, f2(t), f2(uc), f1(dalpha), f1(load), link_lengths(link_length, NL),
-               *schedule_arrays(stages, tol, max_iter), xi, res)
+               *schedule_arrays(stages, tol, max_iter), bool(polish), xi, res)
     return xi.reshape(lead + (T, 3)), res.reshape(lead + (T,))
 
 
 def cycle_coulomb_exact(theta, dtheta, *, link_length, masses, gravity, support, stages, tol,
-                        max_iter):
+                        max_iter, polish=True):
     """Mean-frame body velocities straight from joint angles, friction integrated exactly per link.
 
     Same contract as :func:`omegaturn.quasistatic._coulomb_points.cycle_coulomb` without ``n_quad``.
@@ -554,6 +589,7 @@ def cycle_coulomb_exact(theta, dtheta, *, link_length, masses, gravity, support,
     support : (..., T, N+1) or None, load fraction per link.
     stages : sequence of relative smoothing speeds (last = final accuracy).
     tol : float, relative residual target; max_iter : int, Newton iterations per stage.
+    polish : bool, continue with full Newton steps past ``tol`` to a residual of 1e-13 (see ``_polish``).
 
     Returns
     -------
@@ -562,4 +598,4 @@ def cycle_coulomb_exact(theta, dtheta, *, link_length, masses, gravity, support,
     c, t, uc, da, W = link_elements(theta, dtheta, link_length=link_length, masses=masses,
                                     gravity=gravity, support=support)
     return solve_links(c, t, uc, da, W, link_length=link_length, stages=stages, tol=tol,
-                       max_iter=max_iter)
+                       max_iter=max_iter, polish=polish)

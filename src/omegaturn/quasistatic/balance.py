@@ -10,7 +10,8 @@ capabilities, not by its type):
 * ``closed_form == "isotropic-coulomb"`` (the paper's hard ground): a compiled kernel
   (:mod:`._coulomb_points` on the element points here; :mod:`._coulomb_links`, the friction
   integrated in closed form along each link, straight from the joint angles in
-  :mod:`omegaturn.quasistatic.simulation`);
+  :mod:`omegaturn.quasistatic.simulation`, with its numpy twin :mod:`._coulomb_links_np` for
+  one-gait solves before numba is loaded);
 * ``convex`` laws (isotropic Coulomb, viscous): the balance is the stationary point of the total
   dissipation ``D(xi) = sum_j phi(v_j)``, a convex function of ``xi``; minimized by Newton's method
   with Armijo backtracking on ``D`` (:func:`minimize_dissipation`), on a sequence of smoothed

@@ -102,6 +102,7 @@ def rotation_gradient(theta, dtheta, theta_jac, dtheta_jac, robot: Robot, solver
     relative residual <= ``solver.tol``).
     """
     from . import _coulomb_links
+    from .simulation import POLISH_FAST_PATH  # the same as rotation_per_cycle's
     theta = np.asarray(theta, dtype=float)
     dtheta = np.asarray(dtheta, dtype=float)
     T = theta.shape[0]
@@ -111,7 +112,7 @@ def rotation_gradient(theta, dtheta, theta_jac, dtheta_jac, robot: Robot, solver
     masses = robot.masses * fw
     xi, res = _coulomb_links.cycle_coulomb_exact(
         theta, dtheta, link_length=L, masses=masses, gravity=GRAVITY, support=None,
-        stages=solver.eps_stages, tol=solver.tol, max_iter=solver.max_iter)
+        stages=solver.eps_stages, tol=solver.tol, max_iter=solver.max_iter, polish=POLISH_FAST_PATH)
     h = 2 * np.pi / T
     rot = float(xi[:, 2].sum() * h)
     converged = bool(np.all(res <= solver.tol))

@@ -62,8 +62,11 @@ class SolverSettings:
         Body frame in which the balance is solved: centre of mass with the mass-weighted mean link
         orientation (default), or the head link. The results do not depend on it (tested).
     backend : {"auto", "exact", "compiled", "numpy"}
-        "auto" (= "exact" for isotropic Coulomb friction in the mean frame): compiled kernel with
-        the friction integrated in closed form along each link (no quadrature error, fastest);
+        "auto" (= "exact" for isotropic Coulomb friction in the mean frame): the friction
+        integrated in closed form along each link (no quadrature error), on the compiled kernel or,
+        while a process has not loaded numba and for its first 4096 time steps, on the kernel's
+        numpy twin (one command's simulation then skips numba's one-second load; the polished
+        answers agree to about 1e-13, see :func:`~omegaturn.quasistatic.cycle_twists`);
         "compiled": compiled kernel on the Gauss points; "numpy": the vectorized numpy path on the
         Gauss points (the reference, and the path of every other law).
     """

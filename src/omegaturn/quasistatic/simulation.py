@@ -29,6 +29,9 @@ from .settings import GRAVITY, NotConvergedError, SolverSettings
 
 __all__ = ["SimulationResult", "simulate", "rotation_per_cycle", "cycle_twists"]
 
+#: Whether the optimizer's fast path (:func:`rotation_per_cycle`, the exact gradient) polishes.
+POLISH_FAST_PATH = False
+
 
 def _gait_arrays(gaits, tau):
     """Stack angles, rates and supports of one or many gaits: (B?, T, N)."""
@@ -46,15 +49,39 @@ def _gait_arrays(gaits, tau):
     return th, dth, sup
 
 
-def _cycle_links(theta, dtheta, robot, solver, support, fl, fw):
+def _cycle_links(theta, dtheta, robot, solver, support, fl, fw, polish):
+    kw = dict(link_length=robot.lengths * fl, masses=robot.masses * fw, gravity=GRAVITY, support=support,
+              stages=solver.eps_stages, tol=solver.tol, max_iter=solver.max_iter, polish=polish)
+    if _numpy_links(theta, polish):
+        from ._coulomb_links_np import cycle_links_numpy
+        return cycle_links_numpy(theta, dtheta, robot, **kw)
     from . import _coulomb_links  # compiled on first use (numba is imported lazily)
-    return _coulomb_links.cycle_coulomb_exact(
-        theta, dtheta, link_length=robot.lengths * fl, masses=robot.masses * fw,
-        gravity=GRAVITY, support=support, stages=solver.eps_stages, tol=solver.tol,
-        max_iter=solver.max_iter)
+    return _coulomb_links.cycle_coulomb_exact(theta, dtheta, **kw)
 
 
-def _cycle_points(theta, dtheta, robot, solver, support, fl, fw):
+#: Time steps (summed over calls) that the numpy twin of the link kernel solves in a process that
+#: has not loaded numba: one gait at the default resolution costs about 15 ms there, while loading
+#: numba and its cached kernels costs about a second (benchmarks/bench_startup.py), so a one-gait
+#: command never loads numba and a long job switches to the compiled kernel once the twin has
+#: spent about as long as the load would (a JIT's tiering, by the same rule).
+NUMPY_LINKS_BUDGET = 4096
+_numpy_links_used = [0]
+
+
+def _numpy_links(theta, polish) -> bool:
+    """Whether this closed-form link problem goes to the numpy twin (:mod:`._coulomb_links_np`): a
+    polished solve while numba is not loaded and the twin's budget (``NUMPY_LINKS_BUDGET`` time
+    steps per process) lasts, or any solve without numba. Polished answers of both agree to about
+    1e-13 relative (``tests/test_coulomb_numpy.py``), so the choice changes time, not results."""
+    import sys
+    steps = int(np.prod(np.shape(theta)[:-1]))
+    if polish and "numba" not in sys.modules and _numpy_links_used[0] + steps <= NUMPY_LINKS_BUDGET:
+        _numpy_links_used[0] += steps
+        return True
+    return not have_numba()
+
+
+def _cycle_points(theta, dtheta, robot, solver, support, fl, fw, polish):
     from . import _coulomb_points
     return _coulomb_points.cycle_coulomb(
         theta, dtheta, link_length=robot.lengths * fl, masses=robot.masses * fw,
@@ -62,14 +89,14 @@ def _cycle_points(theta, dtheta, robot, solver, support, fl, fw):
         tol=solver.tol, max_iter=solver.max_iter)
 
 
-#: Compiled paths straight from the joint angles, keyed by (law capability, backend); they solve in
-#: the mean frame. "auto" means the closed-form link integration.
+#: Kernels straight from the joint angles, keyed by (law capability, backend); they solve in the
+#: mean frame. "auto" means the closed-form link integration.
 _CYCLE_BACKENDS = {(ISOTROPIC_COULOMB, "auto"): _cycle_links, (ISOTROPIC_COULOMB, "exact"): _cycle_links,
                    (ISOTROPIC_COULOMB, "compiled"): _cycle_points}
 
 
 def cycle_twists(theta_mid, dtheta_mid, robot: Robot, law: ForceLaw, solver: SolverSettings | None = None,
-                 support_mid=None, *, settings: SolverSettings | None = None):
+                 support_mid=None, *, settings: SolverSettings | None = None, polish: bool = True):
     """Body velocities at the step midpoints of one cycle, and the elements used.
 
     Parameters
@@ -86,6 +113,11 @@ def cycle_twists(theta_mid, dtheta_mid, robot: Robot, law: ForceLaw, solver: Sol
         Load fraction of each link (None: every link carries its full weight).
     settings : SolverSettings, optional
         Deprecated alias of ``solver``.
+    polish : bool
+        With the closed-form link kernel (isotropic Coulomb, mean frame): after the residual meets
+        ``solver.tol``, go on with full Newton steps to a residual of 1e-13, so that the answer
+        does not depend on the path to it (warm or cold starts, compiled or numpy kernel). False
+        stops at the tolerance (the solution is then within about ``tol`` relative).
 
     Returns
     -------
@@ -96,11 +128,11 @@ def cycle_twists(theta_mid, dtheta_mid, robot: Robot, law: ForceLaw, solver: Sol
     """
     solver = solver_argument(solver, settings, "cycle_twists")
     path = _CYCLE_BACKENDS.get((getattr(law, "closed_form", ""), solver.backend))
-    if path is not None and solver.frame == "mean" and have_numba():
+    if path is not None and solver.frame == "mean" and (path is _cycle_links or have_numba()):
         # Dimensionless problem: body length and total weight of order one (see .scaling).
         fl = power_of_two_inverse(robot.body_length_m)
         fw = power_of_two_inverse(robot.masses.sum() * GRAVITY)
-        xi, res = path(theta_mid, dtheta_mid, robot, solver, support_mid, fl, fw)
+        xi, res = path(theta_mid, dtheta_mid, robot, solver, support_mid, fl, fw, polish)
         return BodyVelocity.checked(rescale_twist(xi, 1.0 / fl), res, solver.tol), None
     el = body_elements(theta_mid, dtheta_mid, robot, n_quad=solver.n_quad, support=support_mid,
                        frame=solver.frame)
@@ -108,7 +140,8 @@ def cycle_twists(theta_mid, dtheta_mid, robot: Robot, law: ForceLaw, solver: Sol
 
 
 def rotation_per_cycle(gaits, robot: Robot, law: ForceLaw | None = None,
-                       solver: SolverSettings | None = None, *, settings: SolverSettings | None = None):
+                       solver: SolverSettings | None = None, *, settings: SolverSettings | None = None,
+                       polish: bool = POLISH_FAST_PATH):
     """Rotation per cycle (rad) of one gait or a sequence of gaits (batched), and convergence.
 
     The rotation of the body frame over a cycle does not depend on the frame, because the shape
@@ -127,6 +160,11 @@ def rotation_per_cycle(gaits, robot: Robot, law: ForceLaw | None = None,
         Solver settings (default ``SolverSettings()``).
     settings : SolverSettings, optional
         Deprecated alias of ``solver``.
+    polish : bool
+        Solve past the tolerance to a residual of 1e-13 (as :func:`simulate` does; see
+        :func:`cycle_twists`). The default, False, stops at ``solver.tol``: the rotation is then
+        within about ``tol`` relative of :func:`simulate`'s (measured: 1e-7 deg for the example
+        omega turn), and the solve is about 20 % faster.
 
     Returns
     -------
@@ -148,7 +186,7 @@ def rotation_per_cycle(gaits, robot: Robot, law: ForceLaw | None = None,
     law = Coulomb() if law is None else law
     tau = phase_grid(solver.n_steps, midpoints=True)
     th, dth, sup = _gait_arrays(gaits, tau)
-    bv, _ = cycle_twists(th, dth, robot, law, solver, sup)
+    bv, _ = cycle_twists(th, dth, robot, law, solver, sup, polish=polish)
     rot = bv.xi[..., 2].sum(-1) * (2 * np.pi / solver.n_steps)
     return rot, bv.converged.all(-1)
 
