@@ -38,7 +38,7 @@ from .elements import BodyElements
 from .residual import (element_velocities, force_sum, problem_scales, relative_residual, solve3,
                        viscous_start, wrench, wrench_jacobian)
 from .scaling import power_of_two_inverse, scale_loads
-from .settings import SolverSettings, stage_schedule
+from .settings import GRAVITY, SolverSettings, stage_schedule
 
 __all__ = ["BodyVelocity", "solve_body_velocity", "minimize_dissipation", "solver_argument"]
 
@@ -84,6 +84,54 @@ def have_numba() -> bool:
     """Whether the compiled kernels are available (imports numba on first use, not at import)."""
     from ._kernel_common import HAVE_NUMBA
     return HAVE_NUMBA
+
+
+def cycle_links(theta, dtheta, robot, solver, support, fl, fw, polish):
+    """Mean-frame body velocities and residuals of the closed-form link kernel (compiled or its
+    numpy twin, :func:`_numpy_links`), lengths scaled by ``fl`` and loads by ``fw``."""
+    kw = dict(link_length=robot.lengths * fl, masses=robot.masses * fw, gravity=GRAVITY, support=support,
+              stages=solver.eps_stages, tol=solver.tol, max_iter=solver.max_iter, polish=polish)
+    if _numpy_links(theta, polish):
+        from ._coulomb_links_np import cycle_links_numpy
+        return cycle_links_numpy(theta, dtheta, robot, **kw)
+    from . import _coulomb_links  # compiled on first use (numba is imported lazily)
+    return _coulomb_links.cycle_coulomb_exact(theta, dtheta, **kw)
+
+
+#: Time steps (summed over calls) that the numpy twin of the link kernel solves in a process that
+#: has not loaded numba: one gait at the default resolution costs about 15 ms there, while loading
+#: numba and its cached kernels costs about a second (benchmarks/bench_startup.py), so a one-gait
+#: command never loads numba and a long job switches to the compiled kernel once the twin has
+#: spent about as long as the load would (a JIT's tiering, by the same rule).
+NUMPY_LINKS_BUDGET = 4096
+_numpy_links_used = [0]
+
+
+def _numpy_links(theta, polish) -> bool:
+    """Whether this closed-form link problem goes to the numpy twin (:mod:`._coulomb_links_np`): a
+    polished solve while numba is not loaded and the twin's budget (``NUMPY_LINKS_BUDGET`` time
+    steps per process) lasts, or any solve without numba. Polished answers of both agree to about
+    1e-13 relative (``tests/test_coulomb_numpy.py``), so the choice changes time, not results."""
+    import sys
+    steps = int(np.prod(np.shape(theta)[:-1]))
+    if polish and "numba" not in sys.modules and _numpy_links_used[0] + steps <= NUMPY_LINKS_BUDGET:
+        _numpy_links_used[0] += steps
+        return True
+    return not have_numba()
+
+
+def _cycle_points(theta, dtheta, robot, solver, support, fl, fw, polish):
+    from . import _coulomb_points
+    return _coulomb_points.cycle_coulomb(
+        theta, dtheta, link_length=robot.lengths * fl, masses=robot.masses * fw,
+        n_quad=solver.n_quad, gravity=GRAVITY, support=support, stages=solver.eps_stages,
+        tol=solver.tol, max_iter=solver.max_iter)
+
+
+#: Kernels straight from the joint angles, keyed by (law capability, backend); they solve in the
+#: mean frame. "auto" means the closed-form link integration.
+CYCLE_BACKENDS = {(ISOTROPIC_COULOMB, "auto"): cycle_links, (ISOTROPIC_COULOMB, "exact"): cycle_links,
+                   (ISOTROPIC_COULOMB, "compiled"): _cycle_points}
 
 
 def solver_argument(solver, settings, where: str) -> SolverSettings:

@@ -20,7 +20,7 @@ from .._validate import InputError, check_int
 from ..gaits.base import Gait, phase_grid
 from ..media import Coulomb, ForceLaw
 from ..robot import Robot, chain_kinematics, joint_limit_margin, mean_frame, self_collision_clearance
-from .balance import (ISOTROPIC_COULOMB, BodyVelocity, have_numba, rescale_twist,
+from .balance import (CYCLE_BACKENDS, BodyVelocity, cycle_links, have_numba, rescale_twist,
                       solve_body_velocity, solver_argument)
 from .elements import body_elements
 from .scaling import power_of_two_inverse
@@ -47,52 +47,6 @@ def _gait_arrays(gaits, tau):
     else:
         sup = np.stack([np.ones(th.shape[1:-1] + (th.shape[-1] + 1,)) if s is None else s for s in sups])
     return th, dth, sup
-
-
-def _cycle_links(theta, dtheta, robot, solver, support, fl, fw, polish):
-    kw = dict(link_length=robot.lengths * fl, masses=robot.masses * fw, gravity=GRAVITY, support=support,
-              stages=solver.eps_stages, tol=solver.tol, max_iter=solver.max_iter, polish=polish)
-    if _numpy_links(theta, polish):
-        from ._coulomb_links_np import cycle_links_numpy
-        return cycle_links_numpy(theta, dtheta, robot, **kw)
-    from . import _coulomb_links  # compiled on first use (numba is imported lazily)
-    return _coulomb_links.cycle_coulomb_exact(theta, dtheta, **kw)
-
-
-#: Time steps (summed over calls) that the numpy twin of the link kernel solves in a process that
-#: has not loaded numba: one gait at the default resolution costs about 15 ms there, while loading
-#: numba and its cached kernels costs about a second (benchmarks/bench_startup.py), so a one-gait
-#: command never loads numba and a long job switches to the compiled kernel once the twin has
-#: spent about as long as the load would (a JIT's tiering, by the same rule).
-NUMPY_LINKS_BUDGET = 4096
-_numpy_links_used = [0]
-
-
-def _numpy_links(theta, polish) -> bool:
-    """Whether this closed-form link problem goes to the numpy twin (:mod:`._coulomb_links_np`): a
-    polished solve while numba is not loaded and the twin's budget (``NUMPY_LINKS_BUDGET`` time
-    steps per process) lasts, or any solve without numba. Polished answers of both agree to about
-    1e-13 relative (``tests/test_coulomb_numpy.py``), so the choice changes time, not results."""
-    import sys
-    steps = int(np.prod(np.shape(theta)[:-1]))
-    if polish and "numba" not in sys.modules and _numpy_links_used[0] + steps <= NUMPY_LINKS_BUDGET:
-        _numpy_links_used[0] += steps
-        return True
-    return not have_numba()
-
-
-def _cycle_points(theta, dtheta, robot, solver, support, fl, fw, polish):
-    from . import _coulomb_points
-    return _coulomb_points.cycle_coulomb(
-        theta, dtheta, link_length=robot.lengths * fl, masses=robot.masses * fw,
-        n_quad=solver.n_quad, gravity=GRAVITY, support=support, stages=solver.eps_stages,
-        tol=solver.tol, max_iter=solver.max_iter)
-
-
-#: Kernels straight from the joint angles, keyed by (law capability, backend); they solve in the
-#: mean frame. "auto" means the closed-form link integration.
-_CYCLE_BACKENDS = {(ISOTROPIC_COULOMB, "auto"): _cycle_links, (ISOTROPIC_COULOMB, "exact"): _cycle_links,
-                   (ISOTROPIC_COULOMB, "compiled"): _cycle_points}
 
 
 def cycle_twists(theta_mid, dtheta_mid, robot: Robot, law: ForceLaw, solver: SolverSettings | None = None,
@@ -127,8 +81,8 @@ def cycle_twists(theta_mid, dtheta_mid, robot: Robot, law: ForceLaw, solver: Sol
         The elements used; None when a compiled path built them internally.
     """
     solver = solver_argument(solver, settings, "cycle_twists")
-    path = _CYCLE_BACKENDS.get((getattr(law, "closed_form", ""), solver.backend))
-    if path is not None and solver.frame == "mean" and (path is _cycle_links or have_numba()):
+    path = CYCLE_BACKENDS.get((getattr(law, "closed_form", ""), solver.backend))
+    if path is not None and solver.frame == "mean" and (path is cycle_links or have_numba()):
         # Dimensionless problem: body length and total weight of order one (see .scaling).
         fl = power_of_two_inverse(robot.body_length_m)
         fw = power_of_two_inverse(robot.masses.sum() * GRAVITY)
