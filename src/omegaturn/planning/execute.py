@@ -195,10 +195,10 @@ class MujocoExecutor:
     t_goal_s: float = field(default=math.nan, init=False)  # first time the COM was within the goal tolerance
 
     def __post_init__(self):
-        from ..schedule.mujoco_run import _Session
+        from ..schedule.mujoco_run import MujocoScheduleSession
         self.wall0 = time.perf_counter()
         self.segments = list(self.first_segments)
-        self.sess = _Session(Schedule(tuple(self.segments)), self.robot, self.environment, self.model, self.sim,
+        self.sess = MujocoScheduleSession(Schedule(tuple(self.segments)), self.robot, self.environment, self.model, self.sim,
                              self.seed)
         m = self.sess.m
         names = [m.geom(i).name for i in range(m.ngeom)]

@@ -17,7 +17,8 @@ from ..gaits.base import Gait
 from ..robot import Robot
 from .segments import Schedule
 
-__all__ = ["ScheduleStart", "MujocoScheduleRun", "run_schedule_mujoco", "turn_closed_loop_mujoco"]
+__all__ = ["ScheduleStart", "MujocoScheduleRun", "MujocoScheduleSession", "run_schedule_mujoco",
+           "turn_closed_loop_mujoco"]
 
 
 @dataclass(frozen=True)
@@ -73,11 +74,48 @@ class MujocoScheduleRun:
         return math.degrees(float(self.heading[-1] - self.heading[0]))
 
 
-class _Session:
+class MujocoScheduleSession:
     """One MuJoCo scene driven piece by piece: :meth:`advance` commands a schedule's angles over a
-    phase interval and records the backbone; the schedule may grow between calls."""
+    phase interval and records the backbone; the schedule may grow between calls (closed-loop
+    turns and plan execution append segments as they go).
 
-    def __init__(self, schedule, robot, environment, model, sim, seed):
+    Parameters
+    ----------
+    schedule : Schedule
+        The schedule so far; its shape at phase 0 places the robot in the scene.
+    robot : Robot
+        The robot (each joint's limit clips its commands).
+    environment : Environment or None
+        Scene of :mod:`omegaturn.sim` (None: flat ground).
+    model : ModelParams or None
+        MuJoCo model parameters (None: the defaults).
+    sim : SimSettings or None
+        Simulation settings (None: the defaults).
+    seed : int
+        Random seed of the scene.
+
+    Attributes
+    ----------
+    m, d : mujoco.MjModel, mujoco.MjData
+        The scene's model and state (read them, e.g. contacts; step only through :meth:`advance`,
+        or advance ``k`` and ``backbone`` as it does).
+    mujoco : module
+        The ``mujoco`` module.
+    sim : SimSettings
+        The settings in use.
+    yaw : ndarray of int
+        Actuator ids of the yaw servos, joint 1 first.
+    k : int
+        Control ticks done.
+    backbone : list of ndarray
+        Backbone site positions (S, 3) after settling and after every tick (m).
+    stable : bool
+        The stability monitor has not stopped the run.
+    monitor : StabilityMonitor
+        The monitor (its ``texts`` collect MuJoCo's warnings; its ``message`` says why it stopped).
+    """
+
+    def __init__(self, schedule, robot, environment=None, model=None, sim=None, seed: int = 0):
         from ..sim import FlatGround, ModelParams, SimSettings, build_scene
         from ..sim.model import mujoco_module
         from ..sim.stability import StabilityMonitor
@@ -102,7 +140,15 @@ class _Session:
         self.stable = True
 
     def advance(self, schedule, s_end):
-        """Command ``schedule`` from the current time up to schedule phase ``s_end``."""
+        """Command ``schedule`` from the current time up to schedule phase ``s_end``.
+
+        Parameters
+        ----------
+        schedule : Schedule
+            The schedule (the one given at construction, possibly grown since).
+        s_end : float
+            Schedule phase (rad) to run to.
+        """
         from ..sim.stability import captured_mujoco_warnings
         rate, sub, T = self.sim.control_rate_hz, self.sim.substeps, self.sim.period_s
         n_end = int(round(s_end / (2 * np.pi) * T * rate))
@@ -117,10 +163,18 @@ class _Session:
                 self.stable = self.monitor.check(self.k / rate)
 
     def heading(self):
+        """Heading (mass-weighted mean link orientation, unwrapped, rad) at every recorded tick."""
         from ..sim.measure import chain_heading
         return chain_heading(np.array(self.backbone), self.robot.masses)
 
     def result(self, wall_s):
+        """The run so far as a :class:`MujocoScheduleRun`.
+
+        Parameters
+        ----------
+        wall_s : float
+            Wall-clock time to record (s).
+        """
         from ..sim.measure import link_poses
         b = np.array(self.backbone)
         _, centre = link_poses(b)
@@ -155,7 +209,7 @@ def run_schedule_mujoco(schedule: Schedule, robot: Robot, environment=None, *, m
     """
     import time
     wall0 = time.perf_counter()
-    sess = _Session(schedule, robot, environment, model, sim, seed)
+    sess = MujocoScheduleSession(schedule, robot, environment, model, sim, seed)
     sess.advance(schedule, schedule.total_phase)
     return sess.result(time.perf_counter() - wall0)
 
@@ -192,7 +246,7 @@ def turn_closed_loop_mujoco(angle: float, gait: Gait, robot: Robot, environment=
     ctl = ClosedLoopTurn(angle, gait, robot, medium, solver, blend=blend, tol=tol, max_cycles=max_cycles,
                          calibration=calibration)
     seg = ctl.next_segment()
-    sess = _Session(ctl.schedule(), robot, environment, model, sim, seed)
+    sess = MujocoScheduleSession(ctl.schedule(), robot, environment, model, sim, seed)
     h0 = sess.heading()[0]
     while seg is not None:
         sched = ctl.schedule()
