@@ -421,6 +421,50 @@ def _solve_all(c, t, uc, da, W, L, st_eps, st_rtol, st_iters, polish, xi_out, re
 
 
 @_njit
+def _hessians_all(c, t, uc, da, W, L, xi, eps_rel, H):
+    """Hessians d^2 D / d xi^2 = d g / d xi (T, 3, 3) of one cycle's smoothed dissipation at the
+    solutions ``xi`` (T, 3), at the final smoothing speed ``eps_rel * speed`` of each step (the
+    closed forms of :func:`_link_terms`). c, t, uc: (T, NL, 2); da, W: (T, NL); L: (NL,)."""
+    buf = np.empty(11)
+    j2 = L * L / 12.0
+    for k in range(c.shape[0]):
+        speed, length = speed_length(c[k], uc[k], da[k], W[k], j2)
+        if speed <= 1e-14 * length:  # the kernel's still step (xi = 0): no smoothing speed, H = I
+            for i in range(3):
+                for j in range(3):
+                    H[k, i, j] = 1.0 if i == j else 0.0
+            continue
+        _eval(c[k], t[k], uc[k], da[k], W[k], L, xi[k, 0], xi[k, 1], xi[k, 2], eps_rel * speed, buf)
+        H[k, 0, 0] = buf[4]
+        H[k, 0, 1] = H[k, 1, 0] = buf[5]
+        H[k, 0, 2] = H[k, 2, 0] = buf[6]
+        H[k, 1, 1] = buf[7]
+        H[k, 1, 2] = H[k, 2, 1] = buf[8]
+        H[k, 2, 2] = buf[9]
+
+
+def hessians(theta, dtheta, xi, *, link_length, masses, gravity, eps_rel):
+    """The Hessian of the smoothed dissipation with respect to the body velocity at each step of one
+    cycle, at the solution ``xi`` (the implicit-function gradient's ``H``).
+
+    Parameters
+    ----------
+    theta, dtheta : (T, N) joint angles (rad) and phase rates; xi : (T, 3) body velocities (the
+    solution); link_length : float or (N+1,); masses : (N+1,); gravity : float; eps_rel : the final
+    relative smoothing speed.
+
+    Returns
+    -------
+    H : (T, 3, 3).
+    """
+    c, t, uc, da, W = link_elements(theta, dtheta, link_length=link_length, masses=masses, gravity=gravity)
+    H = np.empty((c.shape[0], 3, 3))
+    _hessians_all(c, t, uc, da, W, link_lengths(link_length, c.shape[1]),
+                  np.ascontiguousarray(xi, dtype=np.float64), float(eps_rel), H)
+    return H
+
+
+@_njit
 def _link_elements_mean_frame(theta, dtheta, L, masses, gravity, support, use_support,
                               c, t, uc, da, W):
     """Per-link elements in the mean frame (centre of mass, mass-weighted mean link orientation).

@@ -101,18 +101,14 @@ def _derivatives(theta, dtheta, thJ, dthJ, L, masses, gravity, xi, eps_rel, step
     ca = np.empty(NL, dtype=np.complex128)
     sa = np.empty(NL, dtype=np.complex128)
     j2 = L * L / 12.0
-    for d in range(P + 3):
+    for d in range(P):
         for k in range(T):
-            # the shape along direction d (d < P), else the real shape
+            # the shape along direction d
             a[0] = 0j
             dal[0] = 0j
             for i in range(N):
-                if d < P:
-                    a[i + 1] = a[i] + (theta[k, i] + 1j * step * thJ[d, k, i])
-                    dal[i + 1] = dal[i] + (dtheta[k, i] + 1j * step * dthJ[d, k, i])
-                else:
-                    a[i + 1] = a[i] + theta[k, i]
-                    dal[i + 1] = dal[i] + dtheta[k, i]
+                a[i + 1] = a[i] + (theta[k, i] + 1j * step * thJ[d, k, i])
+                dal[i + 1] = dal[i] + (dtheta[k, i] + 1j * step * dthJ[d, k, i])
             fx = 0.5 * L + 0j
             fy = 0j
             dfx = 0j
@@ -159,7 +155,7 @@ def _derivatives(theta, dtheta, thJ, dthJ, L, masses, gravity, xi, eps_rel, step
                 s2 += w * (ucx * ucx + ucy * ucy + dai * dai * j2)
             speed = cmath.sqrt(s2 / (wsum + 1e-300))
             eps = eps_rel * speed
-            if d == P + 2:
+            if d == 0:
                 speed_out[k] = speed.real
             l2 = 0.0
             for i in range(NL):
@@ -174,12 +170,6 @@ def _derivatives(theta, dtheta, thJ, dthJ, L, masses, gravity, xi, eps_rel, step
             x0 = xi[k, 0] + 0j
             x1 = xi[k, 1] + 0j
             x2 = xi[k, 2] + 0j
-            if d == P:
-                x0 += 1j * step
-            elif d == P + 1:
-                x1 += 1j * step
-            elif d == P + 2:
-                x2 += 1j * step
             g0 = g1 = g2 = 0j
             for i in range(NL):
                 rx = cx[i] - comx
@@ -205,7 +195,7 @@ def _derivatives(theta, dtheta, thJ, dthJ, L, masses, gravity, xi, eps_rel, step
 def direction_derivatives(theta, dtheta, theta_jac, dtheta_jac, *, link_length, masses, gravity, xi,
                           eps_rel, step):
     """Derivatives of the links' force and torque ``g`` (T, 3) of one cycle along P shape
-    directions and the three body-velocity axes.
+    directions (the Hessian ``dg/dxi`` comes in closed form from ``_coulomb_links.hessians``).
 
     Parameters
     ----------
@@ -216,12 +206,11 @@ def direction_derivatives(theta, dtheta, theta_jac, dtheta_jac, *, link_length, 
 
     Returns
     -------
-    dg : (P + 3, T, 3): ``dg/dp_j`` for j < P, then ``H[:, :, j] = dg/dxi_j``; speed : (T,) the
-    kernel's speed scale of each step.
+    dg : (P, T, 3): ``dg/dp_j``; speed : (T,) the kernel's speed scale of each step.
     """
     theta = np.ascontiguousarray(theta, dtype=np.float64)
     P = theta_jac.shape[0]
-    out = np.empty((P + 3,) + theta.shape[:1] + (3,))
+    out = np.empty((P,) + theta.shape[:1] + (3,))
     speed = np.empty(theta.shape[0])
     _derivatives(theta, np.ascontiguousarray(dtheta, dtype=np.float64),
                  np.ascontiguousarray(theta_jac, dtype=np.float64),

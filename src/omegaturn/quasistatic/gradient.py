@@ -21,7 +21,9 @@ rotations (:mod:`.se2`), the rotation per cycle ``R = h sum_k omega_k`` (``h = 2
 
 one 3x3 solve per step (an adjoint pass): no extra simulation. ``dg/dp = dg/dq dq/dp`` (through the
 link elements in the mean frame, eq. (1) and the chain kinematics, *and* the smoothing speed, which
-depends on the shape) and ``H`` are evaluated by the complex step: the closed-form link integrals
+depends on the shape) is evaluated by the complex step, and ``H`` by the kernel's closed forms
+(:func:`._coulomb_links.hessians`, the Newton Hessian; equal to the complex step's to 5e-16
+relative, measured when it replaced three complex directions): the closed-form link integrals
 are written once more for complex arguments (compiled, :mod:`._coulomb_links_grad`) (every function used, sqrt, log, cos,
 sin, is analytic; branches are chosen on real parts, as the kernel chooses them), so
 ``Im g(q + i h dq) / h`` is the directional derivative to rounding (no truncation error, for
@@ -117,16 +119,14 @@ def rotation_gradient(theta, dtheta, theta_jac, dtheta_jac, robot: Robot, solver
     rot = float(xi[:, 2].sum() * h)
     converged = bool(np.all(res <= solver.tol))
     from ._coulomb_links_grad import direction_derivatives
-    P = theta_jac.shape[0]
-    g, _ = direction_derivatives(theta, dtheta, theta_jac, dtheta_jac, link_length=L, masses=masses,
-                                 gravity=GRAVITY, xi=xi, eps_rel=solver.eps_stages[-1],
-                                 step=COMPLEX_STEP)  # (P+3, T, 3)
-    H = np.moveaxis(g[P:], 0, -1)  # (T, 3, 3): H[k, i, j] = d g_i / d xi_j
-    H = 0.5 * (H + np.swapaxes(H, -1, -2))
+    dg, _ = direction_derivatives(theta, dtheta, theta_jac, dtheta_jac, link_length=L, masses=masses,
+                                  gravity=GRAVITY, xi=xi, eps_rel=solver.eps_stages[-1],
+                                  step=COMPLEX_STEP)  # (P, T, 3)
+    H = _coulomb_links.hessians(theta, dtheta, xi, link_length=L, masses=masses, gravity=GRAVITY,
+                                eps_rel=solver.eps_stages[-1])  # (T, 3, 3): d g / d xi, closed form
     still = np.all(xi == 0.0, -1)  # the kernel's steps without shape change: xi = 0, no derivative
     H[still] = np.eye(3)
     lam = np.linalg.solve(H, np.broadcast_to(np.array([0.0, 0.0, 1.0]), (T, 3))[..., None])[..., 0]
-    dg = g[:P]
     dg[:, still] = 0.0
     grad = -h * np.einsum("ptk,tk->p", dg, lam)
     return rot, grad, converged
