@@ -118,6 +118,38 @@ def test_servo_params_validation():
         ModelParams(n_markers=1)
 
 
+def test_pitch_servo_option_is_applied():
+    """ModelParams(pitch_servo=) gives the pitch joints their own servo; yaw joints keep ``servo``."""
+    from omegaturn.actuators import servo_class
+    xl = servo_class("xl430")
+    sc = build_scene(omega(), Robot(), model=ModelParams(pitch_servo="xl430"))
+    m, d, names = sc.model, sc.data, sc.names
+    sp = ServoParams()
+    for jn in names.pitch_joints:
+        a = m.actuator(f"servo_{jn}")
+        # MuJoCo's position actuator: force = kp ctrl - kp q - kv dq (exact copies of the floats).
+        assert a.gainprm[0] == xl.kp_nm_per_rad and a.biasprm[1] == -xl.kp_nm_per_rad
+        assert a.biasprm[2] == -xl.kv_nm_s_per_rad
+        np.testing.assert_array_equal(a.forcerange, [-xl.stall_torque_nm, xl.stall_torque_nm])
+    for jn in names.yaw_joints:
+        a = m.actuator(f"servo_{jn}")
+        assert a.gainprm[0] == sp.kp_nm_per_rad and a.biasprm[2] == -sp.kv_nm_s_per_rad
+    # In the physics: bend pitch_3 and read its torque sensor, the pitch servo's law (1e-9: floats).
+    d.qpos[m.joint("pitch_3").qposadr[0]] = 0.05
+    mujoco.mj_forward(m, d)
+    dq = d.qvel[m.joint("pitch_3").dofadr[0]]
+    assert d.sensordata[m.sensor("torque_pitch_3").adr[0]] == pytest.approx(
+        -xl.kp_nm_per_rad * 0.05 - xl.kv_nm_s_per_rad * dq, abs=1e-9)
+    # Default: the pitch joints get the yaw joints' servo.
+    m0 = build_scene(omega(), Robot()).model
+    assert m0.actuator("servo_pitch_3").gainprm[0] == sp.kp_nm_per_rad
+    assert ModelParams().pitch_servo_params == sp and ModelParams().pitch_servo is None
+    with pytest.raises(InputError, match="pitch_servo"):
+        ModelParams(pitch_servo=3.0)
+    with pytest.raises(InputError):
+        ModelParams(pitch_servo="no-such-servo")
+
+
 # --- measurement (plain numpy) -------------------------------------------------------------------
 
 def test_chain_heading_equals_mean_link_orientation_under_rotation():

@@ -181,17 +181,24 @@ class ModelParams:
     module_height_m : float
         Height of each module box (m), in (0, 1].
     servo : ServoParams or str
-        The same servo at every joint (yaw and pitch); a name (``"xl430"``, a key of
-        :data:`omegaturn.actuators.SERVO_CLASSES`) means ``ServoParams.from_class(name)``.
+        The servo of every yaw joint, and of the pitch joints unless ``pitch_servo`` is given; a
+        name (``"xl430"``, a key of :data:`omegaturn.actuators.SERVO_CLASSES`) means
+        ``ServoParams.from_class(name)``.
     contact : ContactParams
     n_markers : int
         Motion-capture markers along the backbone (the paper's 8), in [2, 64].
+    pitch_servo : ServoParams or str or None
+        The servo of the pitch joints (a name as for ``servo``); None (default): the same as
+        ``servo``, as in the paper's robot of identical joints. The pitch servos carry the body's
+        weight where it bridges or overhangs the rocks, so their stiffness sets how far the body
+        sags; see the rock-pile investigation in ``docs/concepts/mujoco.md``.
     """
 
     module_height_m: float = 0.05
     servo: ServoParams = field(default_factory=ServoParams)
     contact: ContactParams = field(default_factory=ContactParams)
     n_markers: int = 8
+    pitch_servo: ServoParams | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "module_height_m",
@@ -200,9 +207,18 @@ class ModelParams:
             object.__setattr__(self, "servo", ServoParams.from_class(self.servo))
         if not isinstance(self.servo, ServoParams):
             raise InputError("servo: expected a ServoParams or a servo class name")
+        if isinstance(self.pitch_servo, str):
+            object.__setattr__(self, "pitch_servo", ServoParams.from_class(self.pitch_servo))
+        if self.pitch_servo is not None and not isinstance(self.pitch_servo, ServoParams):
+            raise InputError("pitch_servo: expected None, a ServoParams or a servo class name")
         if not isinstance(self.contact, ContactParams):
             raise InputError("contact: expected a ContactParams")
         object.__setattr__(self, "n_markers", check_int("n_markers", self.n_markers, 2, 64))
+
+    @property
+    def pitch_servo_params(self) -> ServoParams:
+        """The servo the pitch joints get (``pitch_servo``, or ``servo`` when that is None)."""
+        return self.servo if self.pitch_servo is None else self.pitch_servo
 
     def to_dict(self) -> dict:
         from dataclasses import asdict
@@ -347,7 +363,7 @@ def add_robot(spec, robot: Robot, params: ModelParams = ModelParams(), *,
                        None if robot.link_modules is None else robot.modules)
     H = params.module_height_m
     lengths, widths, per_link = robot.lengths, robot.widths, names.modules_per_link
-    servo, contact = params.servo, params.contact
+    servo, pitch, contact = params.servo, params.pitch_servo_params, params.contact
     rng = servo.joint_range_deg * _DEG
     yaw_rng = robot.limits if joint_range == "robot" else np.full(robot.n_joints, rng)
     masses = robot.masses
@@ -366,12 +382,12 @@ def add_robot(spec, robot: Robot, params: ModelParams = ModelParams(), *,
         else:
             body = bodies[-1].add_body(name=names.modules[k], pos=[-float(module_len[k - 1]), 0.0, 0.0])
             if first[link] == k:
-                jname, axis, r = f"yaw_{link}", [0.0, 0.0, 1.0], float(yaw_rng[link - 1])
+                jname, axis, r, js = f"yaw_{link}", [0.0, 0.0, 1.0], float(yaw_rng[link - 1]), servo
             else:
-                jname, axis, r = f"pitch_{link}", [0.0, 1.0, 0.0], rng
+                jname, axis, r, js = f"pitch_{link}", [0.0, 1.0, 0.0], pitch.joint_range_deg * _DEG, pitch
             body.add_joint(name=jname, type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis, pos=[0.0, 0.0, 0.0],
                            range=[-r, r], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
-                           armature=servo.armature_kg_m2)
+                           armature=js.armature_kg_m2)
             bodies.append(body)
         body.add_geom(name=names.geoms[k], type=mujoco.mjtGeom.mjGEOM_BOX, size=[lm / 2, W / 2, H / 2],
                       pos=[-lm / 2, 0.0, 0.0], mass=float(masses[link] / per_link[link]),
@@ -395,13 +411,13 @@ def add_robot(spec, robot: Robot, params: ModelParams = ModelParams(), *,
         k = min(int(np.searchsorted(starts, s, side="right")) - 1, n_mod - 1)
         bodies[k].add_site(name=names.marker_sites[j], pos=[-(s - starts[k]), 0.0, H / 2],
                            size=[0.006, 0, 0], rgba=[0.9, 0.1, 0.1, 1])
-    for jnames, snames in ((names.yaw_joints, names.yaw_torque_sensors),
-                           (names.pitch_joints, names.pitch_torque_sensors)):
+    for jnames, snames, js in ((names.yaw_joints, names.yaw_torque_sensors, servo),
+                               (names.pitch_joints, names.pitch_torque_sensors, pitch)):
         for jn, sn in zip(jnames, snames):
             act = spec.add_actuator(name=f"servo_{jn}", target=jn, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-            act.set_to_position(kp=servo.kp_nm_per_rad, kv=servo.kv_nm_s_per_rad)
+            act.set_to_position(kp=js.kp_nm_per_rad, kv=js.kv_nm_s_per_rad)
             act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-            act.forcerange = [-servo.torque_limit_nm, servo.torque_limit_nm]
+            act.forcerange = [-js.torque_limit_nm, js.torque_limit_nm]
             spec.add_sensor(name=sn, type=mujoco.mjtSensor.mjSENS_JOINTACTFRC,
                             objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=jn)
     for jn in names.yaw_joints + names.pitch_joints:
