@@ -3,7 +3,8 @@
 Runs seeded trials of the compliant omega turn (the study's gait, ``omegaturn.studies.compliance``)
 on variants of the rock pile and prints one line per variant: mean +- sample std of the turning
 angle per cycle over the trials, stuck / wrong-way / unstable counts, the spread of single cycles,
-how often a link hangs tilted by more than 30 deg, and (free rocks) how far the rocks moved.
+how often a link hangs tilted by more than 30 deg, (free rocks) how far the rocks moved, the mean
+number of robot-rock contacts per control tick and the mean absolute pitch-joint angle.
 Parallel and cached through the package's job runner.
 
     PYTHONPATH=src .venv/bin/python benchmarks/rockpile_investigation.py --trials 12 [VARIANT ...]
@@ -102,6 +103,35 @@ class JitteredStart(Environment):
                        start_z=lay.start_z + 0.01)
 
 
+@dataclass(frozen=True)
+class SoftPitch(Environment):
+    """``base`` with the robot's pitch servos changed after the robot is built (yaw servos keep
+    the model's servo): position gain ``kp_nm_per_rad`` (0: passive), velocity gain
+    ``kv_nm_s_per_rad`` and torque limit ``torque_limit_nm`` (None: the model's), plus viscous
+    ``damping_nm_s_per_rad`` in each pitch joint. Does a pitch axis that yields under the body's
+    weight let the body drape over the rocks?"""
+
+    base: Environment = RockPile()
+    kp_nm_per_rad: float = 15.0
+    kv_nm_s_per_rad: float | None = None
+    torque_limit_nm: float | None = None
+    damping_nm_s_per_rad: float = 0.0
+
+    NAME = "soft-pitch"
+
+    def build(self, spec, robot, theta0, rng, model):
+        s = model.servo
+        kv = s.kv_nm_s_per_rad if self.kv_nm_s_per_rad is None else self.kv_nm_s_per_rad
+        lim = s.torque_limit_nm if self.torque_limit_nm is None else self.torque_limit_nm
+        for a in spec.actuators:
+            if a.name.startswith("servo_pitch_"):
+                a.gainprm[0] = self.kp_nm_per_rad  # MuJoCo's position actuator: gain kp, bias -kp q - kv dq
+                a.biasprm[1], a.biasprm[2] = -self.kp_nm_per_rad, -kv
+                a.forcerange = [-lim, lim]
+                spec.joint(a.name[len("servo_"):]).damping[0] = self.damping_nm_s_per_rad
+        return self.base.build(spec, robot, theta0, rng, model)
+
+
 def trial_job(job):
     """One trial's numbers (module level: the job runner pickles it by name)."""
     from omegaturn.control import AdmittanceSettings
@@ -117,7 +147,10 @@ def trial_job(job):
     out = {k: m[k] for k in ("rotation_deg_per_cycle", "per_cycle_deg", "status", "rotation_markers_deg_per_cycle",
                              "obstacle_contact_fraction", "torque_saturation_fraction")}
     out["tilted_fraction"] = float((tilt > 30).mean())
+    out["rock_contacts"] = float(np.mean(res.obstacle_contacts))
     nq_robot = 7 + r.n_joints + (r.n_joints + 1)  # root, yaw joints, one pitch joint per link
+    # qpos after the root: pitch_0, yaw_1, pitch_1, ..., yaw_N, pitch_N (body-tree order, 2 modules a link)
+    out["pitch_abs_deg"] = float(np.degrees(np.abs(res.qpos[:, 7:nq_robot:2])).mean())
     rocks = res.qpos[:, nq_robot:].reshape(len(res.qpos), -1, 7)
     out["rock_moved_m"] = float(np.linalg.norm(rocks[-1, :, :3] - rocks[0, :, :3], axis=1).max()) \
         if rocks.shape[1] else 0.0
@@ -156,11 +189,30 @@ def variants():
     out["poured-openloop"] = ("poured pile, open-loop omega turn", RockPile(), "omega", "open-loop", 3, M)
     out["poured-grip"] = ("poured pile, robot-rock friction 0.6", RockPile(), "omega", "compliant", 3,
                           ModelParams(contact=ContactParams(obstacle_friction=0.6)))
+    out["poured-pitch-kp5"] = ("poured pile, pitch servos kp 5 N m/rad (1/3)", SoftPitch(kp_nm_per_rad=5.0),
+                               "omega", "compliant", 3, M)
+    out["poured-pitch-kp1.5"] = ("poured pile, pitch servos kp 1.5 N m/rad (1/10)",
+                                 SoftPitch(kp_nm_per_rad=1.5), "omega", "compliant", 3, M)
+    out["poured-pitch-passive"] = ("poured pile, pitch joints passive (kp 0, damping 0.25 N m s/rad)",
+                                   SoftPitch(kp_nm_per_rad=0.0, damping_nm_s_per_rad=0.25), "omega",
+                                   "compliant", 3, M)
+    out["poured-pitch-stiff"] = ("poured pile, pitch servos 3x stiffer and stronger (kp 45, 4.5 N m)",
+                                 SoftPitch(kp_nm_per_rad=45.0, torque_limit_nm=4.5), "omega", "compliant", 3, M)
+    out["poured-pitch-xl430"] = ("poured pile, pitch servos XL430 (kp 5.5, ModelParams(pitch_servo=))", RockPile(),
+                                 "omega", "compliant", 3, ModelParams(pitch_servo="xl430"))
+    out["poured-ax12"] = ("poured pile, every servo AX-12A (kp 9.5)", RockPile(), "omega", "compliant", 3,
+                          ModelParams(servo="ax12"))
+    out["poured-xl430"] = ("poured pile, every servo XL430 (kp 5.5)", RockPile(), "omega", "compliant", 3,
+                           ModelParams(servo="xl430"))
+    out["flat-pitch-passive"] = ("hard ground, pitch joints passive", SoftPitch(base=FlatGround(random_heading=True),
+                                 kp_nm_per_rad=0.0, damping_nm_s_per_rad=0.25), "omega", "compliant", 3, M)
     return out
 
 
 def _line(name, doc, res, wall):
     ok = [r for r in res if r["status"] != "unstable"]
+    if not ok:
+        return f"| {name} | {doc} | every trial unstable | | | 0/0/{len(res)} | | | | | {wall:.0f} |"
     rot = np.array([r["rotation_deg_per_cycle"] for r in ok])
     cyc = np.concatenate([r["per_cycle_deg"] for r in ok])
     mk = np.array([r["rotation_markers_deg_per_cycle"] for r in ok])
@@ -168,7 +220,19 @@ def _line(name, doc, res, wall):
     moved = max(r["rock_moved_m"] for r in res)
     return (f"| {name} | {doc} | {rot.mean():+.1f} +- {rot.std(ddof=1):.1f} | {cyc.std(ddof=1):.1f} | "
             f"{mk.std(ddof=1):.1f} | {st.count('stuck')}/{st.count('wrong_way')}/{st.count('unstable')} | "
-            f"{np.mean([r['tilted_fraction'] for r in res]):.3f} | {moved * 1000:.1f} | {wall:.0f} |")
+            f"{np.mean([r['tilted_fraction'] for r in res]):.3f} | {moved * 1000:.1f} | "
+            f"{np.mean([r['rock_contacts'] for r in res]):.1f} | {np.mean([r['pitch_abs_deg'] for r in res]):.1f} | "
+            f"{wall:.0f} |")
+
+
+def _per_trial(res):
+    """The usable trials' turning angles and a bootstrap 90 % interval of their sample std."""
+    x = np.array([r["rotation_deg_per_cycle"] for r in res if r["status"] != "unstable"])
+    if len(x) < 3:
+        return f"  trials: {np.round(x, 1).tolist()}"
+    boot = np.random.default_rng(0).choice(x, (2000, len(x)))
+    lo, hi = np.percentile(boot.std(axis=1, ddof=1), [5, 95])
+    return f"  trials: {np.round(x, 1).tolist()}; std 90 % bootstrap interval [{lo:.1f}, {hi:.1f}]"
 
 
 def three_trial_spread(path):
@@ -196,6 +260,8 @@ def main(argv=None):
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--cache", default=None, help="job cache folder (default: none)")
     p.add_argument("--list", action="store_true")
+    p.add_argument("--per-trial", action="store_true", help="after each row: the trials' deg/cycle and a "
+                   "bootstrap 90 %% interval of their std (2000 resamples of the trials, seed 0)")
     p.add_argument("--study", metavar="JSON", help="instead: the 3-trial spread of each terrain row of a "
                    "compliance_study.json (the paper's sample size)")
     a = p.parse_args(argv)
@@ -208,14 +274,17 @@ def main(argv=None):
     seeds = trial_seeds(a.seed, a.trials)
     cache = Cache(a.cache) if a.cache else None
     print("| variant | what | deg/cycle (mean +- std over trials) | std of single cycles | std (markers) | "
-          "stuck/wrong way/unstable | links tilted > 30 deg | rock moved (mm) | wall (s) |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+          "stuck/wrong way/unstable | links tilted > 30 deg | rock moved (mm) | robot-rock contacts | "
+          "abs pitch angle (deg) | wall (s) |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for name in a.names or list(vs):
         doc, env, gait, mode, cycles, model = vs[name]
         t0 = time.perf_counter()
         res = run_jobs(trial_job, [(env, gait, mode, s, cycles, model) for s in seeds], workers=a.workers,
                        cache=cache, kind="rockpile-investigation")
         print(_line(name, doc, res, time.perf_counter() - t0), flush=True)
+        if a.per_trial:
+            print(_per_trial(res), flush=True)
     return 0
 
 
