@@ -18,7 +18,11 @@ Prints, in one run (quasi-static predictions on hard ground, default 8-joint rob
    (re-planning after every step from the measured pose), N seeded trials per cell: success rate,
    final position error (BL), final heading error (deg, against the goal heading), time to goal
    (s), fraction of control ticks with a body-peg contact. Goals ``--mujoco-goal-bl`` away (default
-   1 BL: a 3 BL run takes about a minute of CPU per trial on the shared machine).
+   1 BL: a 3 BL run takes about a minute of CPU per trial on the shared machine). On flat ground the
+   plans run in MuJoCo use the forward gait for MuJoCo execution (``mujoco_forward_gait``: k 0.75,
+   A 50 deg, as ``omegaturn plan --mujoco`` does); the 0.4 BL channel keeps the channel gait (no
+   serpenoid that fits the channel agrees with MuJoCo). Closed loop stops at the goal, at 2.5 times
+   the plan's cycles, or when it makes no progress (``run_closed_loop``'s rule).
 
 Primitives are built once per set and cached in ``.cache/omegaturn`` (first run: minutes).
 """
@@ -36,7 +40,8 @@ import numpy as np  # noqa: E402
 
 from omegaturn.gaits import Offset, TwoWave  # noqa: E402
 from omegaturn.planning import PlanNotFoundError, Scene, build_primitives, plan_path  # noqa: E402
-from omegaturn.planning.primitives import channel_forward_gait, default_forward_gait  # noqa: E402
+from omegaturn.planning.primitives import (channel_forward_gait, default_forward_gait,  # noqa: E402
+                                          mujoco_forward_gait)
 from omegaturn.robot import Robot  # noqa: E402
 
 ROBOT = Robot()
@@ -45,12 +50,13 @@ PEG_D = 0.025
 METHODS = ("omega", "offset", "steered")
 
 
-def primitive_sets(narrow: bool):
+def primitive_sets(narrow: bool, mujoco: bool = False):
+    """The three primitive sets; ``mujoco``: with the forward gait for MuJoCo execution (wide scenes)."""
     if narrow:
         fwd, rec = channel_forward_gait(ROBOT, 0.4 * L * math.sqrt(3) / 2 - PEG_D)
         angles = (10.0, 20.0, 45.0, 90.0)
     else:
-        fwd, rec = default_forward_gait(ROBOT), None
+        fwd, rec = (mujoco_forward_gait(ROBOT) if mujoco else default_forward_gait(ROBOT)), None
         angles = (45.0, 90.0, 135.0, 180.0)
     kw = dict(forward_gait=fwd, angles_deg=angles, forward_cycles=(1, 2, 4, 8), cache=".cache/omegaturn")
     return {"omega": build_primitives(ROBOT, turn_gait=TwoWave.example(), **kw),
@@ -107,12 +113,20 @@ def fmt(found, n, cyc, times):
     return f"{found:>2}/{n:<2} {med:>5} {t:>13}"
 
 
+def stops(rows):
+    """Why the closed loops stopped: counts of goal / no progress / cycle budget / no plan."""
+    kinds = {"goal": "goal reached", "no progress": "stopped: no progress", "budget": "stopped after",
+             "no plan": "no plan"}
+    n = {k: sum(str(r.get("stop", r.get("message", ""))).startswith(v) for r in rows) for k, v in kinds.items()}
+    return ", ".join(f"{k} {v}" for k, v in n.items() if v)
+
+
 def mujoco_table(cases, trials, goal_bl):
     from omegaturn.planning.execute import run_planned_trial
     print(f"\nMuJoCo execution, {trials} seeded trials per cell (a small sample), goals {goal_bl:g} BL away; "
           "success = COM within 0.25 BL (and heading within 22.5 deg) at the end")
     print(f"{'case':>22} {'method':>8} {'loop':>6} {'success':>8} {'pos err BL':>11} {'head err deg':>13} "
-          f"{'t goal s':>9} {'contact':>8} {'cycles':>7}")
+          f"{'t goal s':>9} {'contact':>8} {'cycles':>7}  stops (closed loop)")
     for name, (sets, scene, env, jobs, res_bl) in cases.items():
         for m in METHODS:
             _, _, _, _, plans = plan_all(sets[m], scene, jobs, res_bl)
@@ -132,7 +146,7 @@ def mujoco_table(cases, trials, goal_bl):
                 print(f"{name:>22} {m:>8} {'closed' if closed else 'open':>6} "
                       f"{sum(r['success'] for r in rows):>3}/{len(rows):<4} {med('position_error_bl'):>11} "
                       f"{med('heading_error_deg'):>13} {med('time_to_goal_s'):>9} {med('contact_tick_fraction'):>8} "
-                      f"{med('cycles'):>7}", flush=True)
+                      f"{med('cycles'):>7}  {stops(rows) if closed else ''}", flush=True)
 
 
 def main():
@@ -167,7 +181,7 @@ def main():
         g = args.mujoco_goal_bl
         mj = {"0.4BL channel": (narrow, board4, {"kind": "pegboard", "spacing_bl": 0.4, "peg_diameter_m": PEG_D},
                                 channel_pairs(args.mujoco, args.seed, rec, g), 0.05),
-              "flat, goal heading": (wide, Scene.flat(), {"kind": "flat"},
+              "flat, goal heading": (primitive_sets(False, mujoco=True)[0], Scene.flat(), {"kind": "flat"},
                                      cell_pairs(1.0, args.mujoco, args.seed, g, heading=True), 0.1)}
         mujoco_table(mj, args.mujoco, g)
     print(f"load average at end: {os.getloadavg()[0]:.1f}")

@@ -11,7 +11,7 @@ import pytest
 from omegaturn.cli import main
 from omegaturn.planning import PlanNotFoundError, Scene, build_primitives, plan_path
 from omegaturn.gaits import Serpenoid
-from omegaturn.planning.execute import first_step, goal_reached, run_closed_loop
+from omegaturn.planning.execute import first_step, goal_reached, no_progress, run_closed_loop
 from omegaturn.quasistatic import se2_compose, se2_inverse
 from omegaturn.robot import Robot
 from omegaturn.schedule import Schedule, load_schedule, simulate_schedule
@@ -203,6 +203,43 @@ def test_closed_loop_replans_from_measured_poses(prims):
     # a forward step is always one cycle (the first cycle of forward x c), so the loop re-plans every cycle
     assert all(s.cycles == 1 for s in res.steps if s.turn_deg == 0)
     assert first_step(plan, prims).cycles <= plan.primitives[0].cycles
+
+
+def test_no_progress_rule():
+    """The stop rule on cost-to-go histories: (cycles run, cycles of the re-plan)."""
+    assert no_progress([(0, 20)]) is None  # no verdict before K cycles have run
+    assert no_progress([(c, 20 - c) for c in range(11)]) is None  # on track: one cycle per cycle
+    assert no_progress([(c, 20 - c / 4) for c in range(11)]) is None  # a quarter of the prediction: goes on
+    stall = no_progress([(c, 20 - c / 6) for c in range(11)])  # a sixth: 1.67 < 0.2 * 10
+    assert stall is not None and stall.startswith("stopped: no progress") and "K = 10" in stall
+    assert no_progress([(0, 20), (4, 20), (8, 20)]) is None  # window not yet full
+    # the window reaches back to the last re-plan at least K cycles ago (a turn spans several cycles)
+    assert no_progress([(0, 20), (3, 17), (13, 16)]) is not None  # 1 cycle gained in the 13 since c = 0
+    assert no_progress([(0, 20), (3, 17), (13, 16)], min_progress=0.05) is None
+
+
+def _scaled_executor(start, scale):
+    """A fake robot whose steps move the body ``scale`` times the predicted translation (turns exact)."""
+    def execute(step, first):
+        p = step.start if first else step
+        dx, dy, dth = p.delta
+        execute.pose = tuple(se2_compose(np.array(execute.pose), np.array([scale * dx, scale * dy, dth])))
+        return execute.pose
+    execute.pose = start
+    return execute
+
+
+def test_closed_loop_stops_when_the_robot_makes_no_progress(prims):
+    """A robot that does not move (as the 80 deg serpenoid in MuJoCo on flat ground): the loop stops
+    after K = 10 cycles with the reason, instead of spending its whole cycle budget."""
+    goal = (START[0] + 1.0 * L, START[1], None)
+    res = run_closed_loop(START, goal, prims, Scene.flat(), ROBOT, _scaled_executor(START, 0.0), max_cycles=200)
+    assert not res.reached and res.message.startswith("stopped: no progress"), res.message
+    assert "BL from the goal" in res.message
+    assert 10 <= res.cycles <= 14  # K cycles, plus at most one turn primitive (up to 4 cycles) to close the window
+    # a robot at half the predicted speed is slow, not stuck: it goes on and arrives
+    res = run_closed_loop(START, goal, prims, Scene.flat(), ROBOT, _scaled_executor(START, 0.5), max_cycles=200)
+    assert res.reached, res.message
 
 
 def test_mujoco_open_loop_turn_primitive(prims):

@@ -56,7 +56,8 @@ def register(sub):
     src.add_argument("--gait", metavar="JSON", help="turning gait file (default the example omega turn)")
     src.add_argument("--atlas", metavar="JSON", help="atlas file (omegaturn atlas): turn with its omega turn")
     p.add_argument("--forward", metavar="JSON",
-                   help="forward gait file (default serpenoid k 1.25, A 80 deg; in peg boards narrower than "
+                   help="forward gait file (default serpenoid k 1.25, A 80 deg; with --mujoco k 0.75, A 50 deg, "
+                        "whose MuJoCo motion agrees with the quasi-static model; in peg boards narrower than "
                         "0.6 BL the fastest serpenoid whose swept band fits between two rows of pegs)")
     p.add_argument("--turn-angles-deg", default=None, metavar="LIST",
                    help="turn primitives, each both ways (default 45,90,135,180; 10,20,45,90 in peg boards "
@@ -103,6 +104,11 @@ def _primitives(args, robot, turn_gait, narrow, medium, solver):
     from ..io import load_gait
     from ..planning import build_primitives
     fwd = load_gait(args.forward)[0] if args.forward else None
+    if fwd is None and not narrow and args.mujoco is not None:
+        from ..planning.primitives import mujoco_forward_gait
+        fwd = mujoco_forward_gait(robot)
+        print(f"forward gait for MuJoCo execution: serpenoid k {fwd.k:g}, A {math.degrees(fwd.A):g} deg "
+              "(the fastest whose MuJoCo motion agrees with the quasi-static model; docs/howto/plan_path.md)")
     if fwd is None and narrow:
         from ..planning.primitives import channel_forward_gait
         width = args.env[1] * robot.body_length_m * math.sqrt(3) / 2 - args.peg_diameter_m

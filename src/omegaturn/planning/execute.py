@@ -8,10 +8,17 @@ forward cycle when it begins with ``forward x c`` (the first cycle of ``forward 
 every forward cycle and after every turn. Every step ends in the forward shape, so the next plan
 starts from a running forward gait (``from_rest=False``; transitions included). A measured body
 that touches a peg is not refused at the start of a re-plan (``check_start=False``); the plan's
-primitives must still clear the pegs. It stops at the goal, when no plan is found, or at
-``max_cycles``. The executor is any callable, so the logic is tested on fake measured poses; the
-MuJoCo executor (:class:`MujocoExecutor`) drives one scene, the schedule growing step by step, and
-counts the robot's contacts with the pegs at every control tick (MuJoCo's ``data.contact``).
+primitives must still clear the pegs. It stops at the goal, when no plan is found, at
+``max_cycles``, or when it makes no progress (:func:`no_progress`): every re-plan gives the cost to
+go (cycles of the plan from the measured pose); a loop whose executed steps move the body as
+predicted lowers it by about one cycle per cycle run, one whose robot does not move keeps it. The
+loop stops with ``stopped: no progress ...`` when over the last ``stall_cycles`` (K, default 10)
+cycles run the cost to go fell by less than ``min_progress`` (default 0.2) times the cycles run in
+that window: the robot realized under a fifth of what the plan predicted for it over ten cycles.
+Ten cycles hold a few turn primitives (2 to 4 cycles each) and a fifth leaves room for a forward
+gait that covers a third of its predicted distance (the 0.4 BL channel gait in MuJoCo) to go on.
+The executor is any callable, so the logic is tested on fake measured poses; the MuJoCo executor
+(:class:`MujocoExecutor`) drives one scene, the schedule growing step by step, and counts the robot's contacts with the pegs at every control tick (MuJoCo's ``data.contact``).
 """
 
 from __future__ import annotations
@@ -29,7 +36,8 @@ from ..sim.environments import Environment
 from .planner import PlanNotFoundError, Scene, plan_path
 from .primitives import Primitive
 
-__all__ = ["StartAt", "ClosedLoopResult", "run_closed_loop", "MujocoExecutor", "first_step", "goal_reached"]
+__all__ = ["StartAt", "ClosedLoopResult", "run_closed_loop", "MujocoExecutor", "first_step", "goal_reached",
+           "no_progress"]
 
 
 @dataclass(frozen=True)
@@ -86,6 +94,33 @@ def first_step(plan, primitives) -> Primitive:
     return p
 
 
+def no_progress(history, stall_cycles: float = 10.0, min_progress: float = 0.2) -> str | None:
+    """Why a closed loop makes no progress, or None: over the last ``stall_cycles`` cycles run the
+    re-planned cost to go fell by less than ``min_progress`` times the cycles run in that window.
+
+    Parameters
+    ----------
+    history : sequence of (cycles_run, cost_to_go)
+        Before each re-plan: the cycles run so far and the new plan's cost (cycles), in order.
+    stall_cycles : float
+        The window K (cycles run); no verdict before the loop has run that many.
+    min_progress : float
+        Least drop of the cost to go per cycle run, over the window.
+    """
+    if not history:
+        return None
+    c_now, j_now = history[-1]
+    then = [(c, j) for c, j in history if c <= c_now - stall_cycles]
+    if not then:
+        return None
+    c0, j0 = then[-1]
+    drop, window = j0 - j_now, c_now - c0
+    if drop >= min_progress * window:
+        return None
+    return (f"stopped: no progress: the re-planned cost to go fell from {j0:g} to {j_now:g} cycles over the "
+            f"last {window:g} cycles run (less than {min_progress:g} per cycle; K = {stall_cycles:g})")
+
+
 @dataclass(frozen=True)
 class ClosedLoopResult:
     """What a closed loop did.
@@ -122,7 +157,8 @@ class ClosedLoopResult:
 
 def run_closed_loop(start, goal, primitives, scene: Scene, robot: Robot, execute: Callable, *,
                     goal_tol_m: float | None = None, heading_tol: float = math.radians(22.5),
-                    max_cycles: float = 200.0, plan_kw: dict | None = None) -> ClosedLoopResult:
+                    max_cycles: float = 200.0, plan_kw: dict | None = None, stall_cycles: float = 10.0,
+                    min_progress: float = 0.2) -> ClosedLoopResult:
     """Re-plan from the measured pose before every step (see the module docstring).
 
     Parameters
@@ -135,8 +171,11 @@ def run_closed_loop(start, goal, primitives, scene: Scene, robot: Robot, execute
     max_cycles : most cycles run.
     plan_kw : dict or None
         More keywords of ``plan_path`` (e.g. ``weight``, ``resolution_m``).
+    stall_cycles, min_progress : float
+        The no-progress stop (:func:`no_progress`); ``stall_cycles=math.inf`` turns it off.
     """
     goal_tol_m = 0.25 * robot.body_length_m if goal_tol_m is None else goal_tol_m
+    history = []  # (cycles run, cost to go) at each re-plan
     kw = dict(plan_kw or {})
     pose, steps, poses, times, cycles = tuple(float(v) for v in start), [], [tuple(start)], [], 0.0
     message = ""
@@ -154,6 +193,12 @@ def run_closed_loop(start, goal, primitives, scene: Scene, robot: Robot, execute
             message = f"no plan from the measured pose: {e}"
             break
         times.append(plan.time_s)
+        history.append((cycles, plan.cycles))
+        stall = no_progress(history, stall_cycles, min_progress)
+        if stall is not None:
+            away = math.hypot(pose[0] - goal[0], pose[1] - goal[1]) / robot.body_length_m
+            message = f"{stall}; {away:.2f} BL from the goal"
+            break
         step = first_step(plan, primitives)
         ran = step.start if not steps else step
         pose = tuple(float(v) for v in execute(step, not steps))

@@ -36,7 +36,8 @@ from ..robot import Robot
 from ..schedule import Schedule, Segment, simulate_schedule
 from .turn import turn_by_angle
 
-__all__ = ["Primitive", "build_primitives", "default_forward_gait", "channel_forward_gait", "steered_turn"]
+__all__ = ["Primitive", "build_primitives", "default_forward_gait", "mujoco_forward_gait", "channel_forward_gait",
+           "steered_turn"]
 
 
 def default_forward_gait(robot: Robot) -> Serpenoid:
@@ -50,6 +51,27 @@ def default_forward_gait(robot: Robot) -> Serpenoid:
         Gives the number of joints and ``theta_max`` (rad).
     """
     return Serpenoid(robot.n_joints, k=1.25, A=min(math.radians(80), 0.9 * robot.theta_max))
+
+
+def mujoco_forward_gait(robot: Robot) -> Serpenoid:
+    """Serpenoid k = 0.75, A = min(50 deg, 0.9 theta_max): the forward gait for plans run in MuJoCo.
+
+    On flat ground MuJoCo's motion of the planner's default forward gait (k 1.25, A 80 deg) is not
+    the quasi-static model's (0.0016 against 0.067 BL per cycle: the ground carries MuJoCo's box
+    chain on a few corners, not evenly as the model assumes). Of the 42 serpenoids of
+    ``benchmarks/bench_forward_gait.py`` (k 0.75..2, A 30..90 deg, default robot, model and
+    ``SimSettings``) this is the one
+    :func:`~omegaturn.studies.forward_agreement.pick_forward_gait` picks: the fastest whose MuJoCo
+    displacement per cycle is within a quarter of the predicted vector (measured: 0.033 against
+    0.032 BL per cycle, both about 150 deg from the heading, i.e. mostly backwards; error 0.15).
+    Measured on the default robot only; for another robot run the study.
+
+    Parameters
+    ----------
+    robot : Robot
+        Gives the number of joints and ``theta_max`` (rad).
+    """
+    return Serpenoid(robot.n_joints, k=0.75, A=min(math.radians(50), 0.9 * robot.theta_max))
 
 
 def channel_forward_gait(robot: Robot, width_m: float, medium: ForceLaw | None = None,
