@@ -12,7 +12,8 @@ Prints:
    quasi-static prediction from MuJoCo's measured joint angles, and the pick for MuJoCo execution
    (:func:`~omegaturn.studies.forward_agreement.pick_forward_gait`);
 2. targeted runs on the default forward gait (k 1.25, A 80 deg) that test each candidate cause of
-   the disagreement: the ground's load on each link and the quasi-static model given MuJoCo's
+   the disagreement: the ground's load on each link, the share of ground contacts sliding on the
+   friction cone (MuJoCo's soft friction could hold slow points), and the quasi-static model given MuJoCo's
    measured angles and load sharing (:func:`~omegaturn.studies.forward_agreement.support_check`),
    the gait period (inertia), the contact stiffness (``solref`` time constant), the time step, and
    a body without pitch joints (one module per link).
@@ -66,13 +67,14 @@ def diagnostics():
              ("solref 0.1 s", {"model": ModelParams(contact=ContactParams(solref_timeconst_s=0.1))}),
              ("no pitch joints (1 module/link)", {"robot": Robot(link_modules=(1,) * 9)})]
     print(f"{'case':>38} | {'MuJoCo':>22} | {'QS nominal':>22} | {'QS meas. angles':>22} | "
-          f"{'QS meas. angles+load':>22} | unloaded  load CV")
+          f"{'QS meas. angles+load':>22} | unloaded  load CV  at cone")
     for name, kw in cases:
         rb = kw.pop("robot", robot)
         out = support_check(g, rb, **kw)
         print(f"{name:>38} | {_m(out['mujoco']):>22} | {_m(out['qs_nominal']):>22} | "
               f"{_m(out['qs_measured_angles']):>22} | {_m(out['qs_measured_angles_and_support']):>22} | "
-              f"{out['unloaded_link_fraction']:8.2f} {out['load_cv']:8.2f}", flush=True)
+              f"{out['unloaded_link_fraction']:8.2f} {out['load_cv']:8.2f} {out['friction_at_cone_fraction']:8.3f}",
+              flush=True)
 
 
 def main():

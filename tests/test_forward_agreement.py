@@ -68,7 +68,7 @@ def test_ground_load_probe_carries_the_weight_at_rest():
     S = MujocoScheduleSession(Schedule((Segment(g, 1),)), ROBOT)
     S.mujoco.mj_step(S.m, S.d, 100)  # hold the start shape 1 s more
     probe = GroundLoadProbe(S.m, ROBOT)
-    f, n = probe(S.d)
+    f, n, _ = probe(S.d)
     assert probe.weights_n.sum() == pytest.approx(ROBOT.masses.sum() * 9.81, rel=1e-9)
     assert f.sum() == pytest.approx(probe.weights_n.sum(), rel=0.01)
     assert n.sum() > 0 and f.shape == (9,)
@@ -97,3 +97,5 @@ def test_support_check_separates_tracking_from_load_sharing():
     assert qm == pytest.approx(qs, rel=0.05)
     assert out["mujoco"]["displacement_bl"] < 0.25 * qs
     assert 0.0 < out["unloaded_link_fraction"] < 1.0 and out["load_cv"] > 0.0
+    # MuJoCo's friction slides on the cone (measured: 0.9996 of the contacts), as Coulomb's does
+    assert out["friction_at_cone_fraction"] >= 0.95

@@ -51,9 +51,11 @@ class GroundLoadProbe:
         self.weights_n = weights
         self._f6 = np.zeros(6)
 
-    def __call__(self, data) -> tuple[np.ndarray, np.ndarray]:
-        """``(force, contacts)``: the ground's normal force on each link (N+1,) N and the number of
-        ground contacts of each link (N+1,) at this instant.
+    def __call__(self, data) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(force, contacts, use)``: the ground's normal force on each link (N+1,) N, the number
+        of ground contacts of each link (N+1,), and each ground contact's friction use, tangential
+        force over ``mu`` times normal force (1: on the friction cone, sliding as Coulomb says; under
+        1: stuck or creeping), at this instant.
 
         Parameters
         ----------
@@ -62,6 +64,7 @@ class GroundLoadProbe:
         """
         f = np.zeros(len(self.weights_n))
         n = np.zeros(len(self.weights_n), dtype=int)
+        use = []
         for ci in range(data.ncon):
             c = data.contact[ci]
             if c.geom1 == self.ground:
@@ -76,4 +79,6 @@ class GroundLoadProbe:
             self.mujoco.mj_contactForce(self.m, data, ci, self._f6)
             f[link] += self._f6[0]
             n[link] += 1
-        return f, n
+            if self._f6[0] > 0:
+                use.append(float(np.hypot(self._f6[1], self._f6[2])) / (c.friction[0] * self._f6[0]))
+        return f, n, np.array(use)

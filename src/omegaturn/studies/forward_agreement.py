@@ -258,9 +258,11 @@ def support_check(gait, robot: Robot | None = None, *, cycles: int = 3, model=No
     -------
     dict
         ``mujoco``, ``qs_nominal``, ``qs_measured_angles``, ``qs_measured_angles_and_support``
-        (:func:`planar_motion` records), ``unloaded_link_fraction`` (share of link-instants with no
+        (:func:`planar_motion` records), ``friction_at_cone_fraction`` (share of ground contacts,
+        last cycle, whose friction force is at least 0.95 of ``mu`` times the normal force: sliding
+        as Coulomb says, not held by MuJoCo's soft friction), ``unloaded_link_fraction`` (share of link-instants with no
         ground contact, last cycle), ``load_cv`` (mean over instants of the std / mean of the link
-        loads over weights) and ``load_mean`` (mean load over weight).
+        loads over weights), ``load_mean`` (mean load over weight) and ``no_contact_tick_fraction``.
     """
     from ..schedule.mujoco_run import MujocoScheduleSession
     from ..sim import SimSettings
@@ -272,10 +274,12 @@ def support_check(gait, robot: Robot | None = None, *, cycles: int = 3, model=No
     probe = GroundLoadProbe(S.m, robot)
     yq = np.array([S.m.joint(f"yaw_{i}").qposadr[0] for i in range(1, robot.n_joints + 1)])
     P = int(round(sim.period_s * sim.control_rate_hz))
-    theta, load, count = [], [], []
+    theta, load, count, use = [], [], [], []
     for k in range(cycles * P):
         S.advance(sched, 2 * np.pi * (k + 1) / P)
-        f, n = probe(S.d)
+        f, n, u = probe(S.d)
+        if k >= (cycles - 1) * P:
+            use.append(u)
         theta.append(S.d.qpos[yq].copy())
         load.append(f / probe.weights_n)
         count.append(n)
@@ -295,4 +299,5 @@ def support_check(gait, robot: Robot | None = None, *, cycles: int = 3, model=No
             "unloaded_link_fraction": float(np.mean(nc == 0)),
             "load_cv": float(np.mean(sup.std(axis=1) / sup.mean(axis=1))), "load_mean": float(ld.mean()),
             "no_contact_tick_fraction": float(np.mean(air)),
+            "friction_at_cone_fraction": float(np.mean(np.concatenate(use) >= 0.95)) if use else float("nan"),
             "stable": bool(run.stable)}
