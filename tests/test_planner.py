@@ -206,16 +206,19 @@ def test_closed_loop_replans_from_measured_poses(prims):
 
 
 def test_no_progress_rule():
-    """The stop rule on cost-to-go histories: (cycles run, cycles of the re-plan)."""
-    assert no_progress([(0, 20)]) is None  # no verdict before K cycles have run
-    assert no_progress([(c, 20 - c) for c in range(11)]) is None  # on track: one cycle per cycle
-    assert no_progress([(c, 20 - c / 4) for c in range(11)]) is None  # a quarter of the prediction: goes on
-    stall = no_progress([(c, 20 - c / 6) for c in range(11)])  # a sixth: 1.67 < 0.2 * 10
+    """The stop rule on cost-to-go histories (cycles run, cycles of the re-plan)."""
+    assert no_progress([(0, 20)]) is None
+    assert no_progress([(c, 20 - c) for c in range(15)]) is None  # on track: one cycle per cycle
+    assert no_progress([(c, 20 - c / 4) for c in range(15)]) is None  # slow, new lows every two cycles
+    still = [(c, 20) for c in range(11)]  # a robot that does not move
+    assert no_progress(still[:10]) is None  # 9 cycles without a new low: goes on
+    stall = no_progress(still)
     assert stall is not None and stall.startswith("stopped: no progress") and "K = 10" in stall
-    assert no_progress([(0, 20), (4, 20), (8, 20)]) is None  # window not yet full
-    # the window reaches back to the last re-plan at least K cycles ago (a turn spans several cycles)
-    assert no_progress([(0, 20), (3, 17), (13, 16)]) is not None  # 1 cycle gained in the 13 since c = 0
-    assert no_progress([(0, 20), (3, 17), (13, 16)], min_progress=0.05) is None
+    # a loop that loses ground after a long turn and recovers is judged from its lowest value so far
+    # (the shape of a closed-loop offset trial in MuJoCo that arrived at 57 cycles)
+    assert no_progress([(0, 47), (30, 18), (38, 9), (47, 17), (53, 4)]) is None
+    assert no_progress([(0, 47), (30, 18), (38, 9), (47, 17), (48, 17)]) is not None
+    assert no_progress([(0, 20), (5, 19.8), (10, 19.6)]) is not None  # drops under half a cycle do not count
 
 
 def _scaled_executor(start, scale):
@@ -236,7 +239,8 @@ def test_closed_loop_stops_when_the_robot_makes_no_progress(prims):
     res = run_closed_loop(START, goal, prims, Scene.flat(), ROBOT, _scaled_executor(START, 0.0), max_cycles=200)
     assert not res.reached and res.message.startswith("stopped: no progress"), res.message
     assert "BL from the goal" in res.message
-    assert 10 <= res.cycles <= 14  # K cycles, plus at most one turn primitive (up to 4 cycles) to close the window
+    longest = max(p.start.cycles for p in prims if p.turn_deg != 0)
+    assert 10 <= res.cycles <= max(10, 2 * longest) + longest  # K cycles, plus at most one step to close it
     # a robot at half the predicted speed is slow, not stuck: it goes on and arrives
     res = run_closed_loop(START, goal, prims, Scene.flat(), ROBOT, _scaled_executor(START, 0.5), max_cycles=200)
     assert res.reached, res.message

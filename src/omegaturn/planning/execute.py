@@ -10,15 +10,19 @@ starts from a running forward gait (``from_rest=False``; transitions included). 
 that touches a peg is not refused at the start of a re-plan (``check_start=False``); the plan's
 primitives must still clear the pegs. It stops at the goal, when no plan is found, at
 ``max_cycles``, or when it makes no progress (:func:`no_progress`): every re-plan gives the cost to
-go (cycles of the plan from the measured pose); a loop whose executed steps move the body as
-predicted lowers it by about one cycle per cycle run, one whose robot does not move keeps it. The
-loop stops with ``stopped: no progress ...`` when over the last ``stall_cycles`` (K, default 10)
-cycles run the cost to go fell by less than ``min_progress`` (default 0.2) times the cycles run in
-that window: the robot realized under a fifth of what the plan predicted for it over ten cycles.
-Ten cycles hold a few turn primitives (2 to 4 cycles each) and a fifth leaves room for a forward
-gait that covers a third of its predicted distance (the 0.4 BL channel gait in MuJoCo) to go on.
+go (cycles of the plan from the measured pose); a loop whose steps move the body as predicted
+lowers it by about one cycle per cycle run, one whose robot does not move keeps it. The loop stops
+with ``stopped: no progress ...`` when the cost to go has not fallen below its lowest value so far
+(by at least half a cycle) for K cycles run: ``stall_cycles`` (default 10), or twice the longest
+step the loop runs (a turn primitive in its from-rest form) when that is more, so that a window
+always holds at least two steps and one long turn that goes wrong (offset turns take up to 17
+cycles) is not judged alone. Measured against
+the lowest value so far, not over a sliding window, the rule lets a loop that loses ground for a
+while and recovers go on (two closed-loop offset trials on flat ground rose by 2 and 8 cycles
+after a turn and then arrived).
 The executor is any callable, so the logic is tested on fake measured poses; the MuJoCo executor
-(:class:`MujocoExecutor`) drives one scene, the schedule growing step by step, and counts the robot's contacts with the pegs at every control tick (MuJoCo's ``data.contact``).
+(:class:`MujocoExecutor`) drives one scene, the schedule growing step by step, and counts the
+robot's contacts with the pegs at every control tick (MuJoCo's ``data.contact``).
 """
 
 from __future__ import annotations
@@ -94,31 +98,30 @@ def first_step(plan, primitives) -> Primitive:
     return p
 
 
-def no_progress(history, stall_cycles: float = 10.0, min_progress: float = 0.2) -> str | None:
-    """Why a closed loop makes no progress, or None: over the last ``stall_cycles`` cycles run the
-    re-planned cost to go fell by less than ``min_progress`` times the cycles run in that window.
+def no_progress(history, stall_cycles: float = 10.0, min_drop: float = 0.5) -> str | None:
+    """Why a closed loop makes no progress, or None: the re-planned cost to go has not fallen below
+    its lowest value so far by ``min_drop`` for ``stall_cycles`` cycles run.
 
     Parameters
     ----------
     history : sequence of (cycles_run, cost_to_go)
         Before each re-plan: the cycles run so far and the new plan's cost (cycles), in order.
     stall_cycles : float
-        The window K (cycles run); no verdict before the loop has run that many.
-    min_progress : float
-        Least drop of the cost to go per cycle run, over the window.
+        K: the cycles run without a new lowest cost to go that stop the loop.
+    min_drop : float
+        How far (cycles) below the lowest so far a cost to go must be to count as a new lowest.
     """
     if not history:
         return None
+    c_best, j_best = history[0]
+    for c, j in history[1:]:
+        if j <= j_best - min_drop:
+            c_best, j_best = c, j
     c_now, j_now = history[-1]
-    then = [(c, j) for c, j in history if c <= c_now - stall_cycles]
-    if not then:
+    if c_now - c_best < stall_cycles:
         return None
-    c0, j0 = then[-1]
-    drop, window = j0 - j_now, c_now - c0
-    if drop >= min_progress * window:
-        return None
-    return (f"stopped: no progress: the re-planned cost to go fell from {j0:g} to {j_now:g} cycles over the "
-            f"last {window:g} cycles run (less than {min_progress:g} per cycle; K = {stall_cycles:g})")
+    return (f"stopped: no progress: the re-planned cost to go ({j_now:g} cycles) has not fallen below its lowest, "
+            f"{j_best:g} at {c_best:g} cycles run, for {c_now - c_best:g} cycles (K = {stall_cycles:g})")
 
 
 @dataclass(frozen=True)
@@ -139,6 +142,8 @@ class ClosedLoopResult:
         Cycles run.
     message : str
         Why it stopped.
+    history : tuple of (float, float)
+        Before each re-plan: cycles run so far and the new plan's cost to go (cycles).
     """
 
     reached: bool
@@ -147,6 +152,7 @@ class ClosedLoopResult:
     plan_times_s: tuple
     cycles: float
     message: str
+    history: tuple = ()
 
     def schedule(self) -> Schedule:
         segs = []
@@ -157,8 +163,8 @@ class ClosedLoopResult:
 
 def run_closed_loop(start, goal, primitives, scene: Scene, robot: Robot, execute: Callable, *,
                     goal_tol_m: float | None = None, heading_tol: float = math.radians(22.5),
-                    max_cycles: float = 200.0, plan_kw: dict | None = None, stall_cycles: float = 10.0,
-                    min_progress: float = 0.2) -> ClosedLoopResult:
+                    max_cycles: float = 200.0, plan_kw: dict | None = None,
+                    stall_cycles: float = 10.0) -> ClosedLoopResult:
     """Re-plan from the measured pose before every step (see the module docstring).
 
     Parameters
@@ -171,11 +177,14 @@ def run_closed_loop(start, goal, primitives, scene: Scene, robot: Robot, execute
     max_cycles : most cycles run.
     plan_kw : dict or None
         More keywords of ``plan_path`` (e.g. ``weight``, ``resolution_m``).
-    stall_cycles, min_progress : float
-        The no-progress stop (:func:`no_progress`); ``stall_cycles=math.inf`` turns it off.
+    stall_cycles : float
+        K of the no-progress stop (:func:`no_progress`; raised to twice the longest primitive's
+        cycles); ``math.inf`` turns it off.
     """
     goal_tol_m = 0.25 * robot.body_length_m if goal_tol_m is None else goal_tol_m
     history = []  # (cycles run, cost to go) at each re-plan
+    longest = max([p.start.cycles for p in primitives if p.turn_deg != 0] + [1.0])  # the longest step it runs
+    stall_cycles = max(stall_cycles, 2 * longest)
     kw = dict(plan_kw or {})
     pose, steps, poses, times, cycles = tuple(float(v) for v in start), [], [tuple(start)], [], 0.0
     message = ""
@@ -194,7 +203,7 @@ def run_closed_loop(start, goal, primitives, scene: Scene, robot: Robot, execute
             break
         times.append(plan.time_s)
         history.append((cycles, plan.cycles))
-        stall = no_progress(history, stall_cycles, min_progress)
+        stall = no_progress(history, stall_cycles)
         if stall is not None:
             away = math.hypot(pose[0] - goal[0], pose[1] - goal[1]) / robot.body_length_m
             message = f"{stall}; {away:.2f} BL from the goal"
@@ -206,7 +215,7 @@ def run_closed_loop(start, goal, primitives, scene: Scene, robot: Robot, execute
         poses.append(pose)
         cycles += ran.cycles
     return ClosedLoopResult(reached=message == "goal reached", steps=tuple(steps), poses=np.array(poses),
-                            plan_times_s=tuple(times), cycles=cycles, message=message)
+                            plan_times_s=tuple(times), cycles=cycles, message=message, history=tuple(history))
 
 
 @dataclass
@@ -362,7 +371,7 @@ def mujoco_environment(env: dict, start, robot: Robot, goal=None) -> Environment
 def run_planned_trial(plan, primitives, scene: Scene, robot: Robot, env: dict, *, closed: bool = False,
                       goal_tol_m: float | None = None, heading_tol: float = math.radians(22.5),
                       plan_kw: dict | None = None, sim=None, model=None, seed: int = 0,
-                      max_cycles_factor: float = 2.5) -> dict:
+                      max_cycles_factor: float = 2.5, stall_cycles: float = 10.0) -> dict:
     """Run ``plan`` in MuJoCo, open loop (its schedule) or closed loop (:func:`run_closed_loop`,
     at most ``max_cycles_factor`` times the plan's cycles), and measure it (:meth:`MujocoExecutor.metrics`;
     closed loop adds the steps, the re-plans' median and max time and why it stopped).
@@ -380,6 +389,8 @@ def run_planned_trial(plan, primitives, scene: Scene, robot: Robot, env: dict, *
         Keywords of the re-plans.
     sim, model, seed : MuJoCo settings, model and seed (:class:`MujocoExecutor`).
     max_cycles_factor : float
+    stall_cycles : float
+        K of the closed loop's no-progress stop (:func:`run_closed_loop`; ``math.inf`` turns it off).
     """
     goal_tol_m = 0.25 * robot.body_length_m if goal_tol_m is None else goal_tol_m
     start, goal = tuple(plan.poses[0]), plan.goal
@@ -401,11 +412,12 @@ def run_planned_trial(plan, primitives, scene: Scene, robot: Robot, env: dict, *
         return box["ex"].run(step.segments, goal, goal_tol_m)
 
     res = run_closed_loop(start, goal, primitives, scene, robot, execute, goal_tol_m=goal_tol_m,
-                          heading_tol=heading_tol, max_cycles=max_cycles_factor * plan.cycles, plan_kw=plan_kw)
+                          heading_tol=heading_tol, max_cycles=max_cycles_factor * plan.cycles, plan_kw=plan_kw,
+                          stall_cycles=stall_cycles)
     if "ex" not in box:
         return {"mode": "closed", "success": False, "message": res.message}
     out = {"mode": "closed", **box["ex"].metrics(goal, goal_tol_m, heading_tol), "cycles": res.cycles,
-           "steps": len(res.steps), "stop": res.message}
+           "steps": len(res.steps), "stop": res.message, "cost_to_go": [list(h) for h in res.history]}
     if res.plan_times_s:
         out["replan_median_s"] = float(np.median(res.plan_times_s))
         out["replan_max_s"] = float(np.max(res.plan_times_s))

@@ -7,6 +7,7 @@
   one job runner and cache (:mod:`omegaturn._jobs`);
 * :mod:`.hard_ground` — amplitude modulation, spatial frequency and joint number (Results A-C);
 * :mod:`.granular` — the granular-media study (Results D);
-* :mod:`.compliance`, :mod:`.mujoco_agreement` — physics-engine studies (need ``omegaturn[sim]``);
+* :mod:`.compliance`, :mod:`.mujoco_agreement`, :mod:`.forward_agreement` — physics-engine studies
+  (need ``omegaturn[sim]``; the last: forward serpenoids, MuJoCo vs quasi-static);
 * :mod:`.reproduce` — everything together, rows keyed by the paper's ids (``ReproduceResult``).
 """
