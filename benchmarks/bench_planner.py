@@ -22,7 +22,8 @@ Prints, in one run (quasi-static predictions on hard ground, default 8-joint rob
    plans run in MuJoCo use the forward gait for MuJoCo execution (``mujoco_forward_gait``: k 0.75,
    A 50 deg, as ``omegaturn plan --mujoco`` does); the 0.4 BL channel keeps the channel gait (no
    serpenoid that fits the channel agrees with MuJoCo). Closed loop stops at the goal, at 2.5 times
-   the plan's cycles, or when it makes no progress (``run_closed_loop``'s rule).
+   the plan's cycles, or when it makes no progress (``run_closed_loop``'s rule);
+   ``--mujoco-forward default`` runs flat ground with the quasi-static default forward gait instead.
 
 Primitives are built once per set and cached in ``.cache/omegaturn`` (first run: minutes).
 """
@@ -155,6 +156,9 @@ def main():
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--mujoco", type=int, default=0, metavar="N", help="MuJoCo trials per cell (0: none)")
     ap.add_argument("--mujoco-goal-bl", type=float, default=1.0)
+    ap.add_argument("--mujoco-forward", choices=("mujoco", "default"), default="mujoco",
+                    help="forward gait of the flat MuJoCo runs: the one for MuJoCo execution (k 0.75, A 50 deg) "
+                         "or the quasi-static default (k 1.25, A 80 deg), to see the no-progress stop at work")
     args = ap.parse_args()
     print(f"load average at start: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     narrow, rec = primitive_sets(True)
@@ -181,7 +185,8 @@ def main():
         g = args.mujoco_goal_bl
         mj = {"0.4BL channel": (narrow, board4, {"kind": "pegboard", "spacing_bl": 0.4, "peg_diameter_m": PEG_D},
                                 channel_pairs(args.mujoco, args.seed, rec, g), 0.05),
-              "flat, goal heading": (primitive_sets(False, mujoco=True)[0], Scene.flat(), {"kind": "flat"},
+              "flat, goal heading": (primitive_sets(False, mujoco=args.mujoco_forward == "mujoco")[0], Scene.flat(),
+                                     {"kind": "flat"},
                                      cell_pairs(1.0, args.mujoco, args.seed, g, heading=True), 0.1)}
         mujoco_table(mj, args.mujoco, g)
     print(f"load average at end: {os.getloadavg()[0]:.1f}")

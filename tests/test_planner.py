@@ -260,3 +260,27 @@ def test_mujoco_open_loop_turn_primitive(prims):
     # MuJoCo's turns track the quasi-static prediction to a few degrees (a -135 deg primitive turned
     # -135.2 deg in the benchmark; turn-by-angle's open-loop errors on flat ground are <= 10 deg)
     assert abs(m["heading_error_deg"]) <= 10.0
+
+
+def test_plan_cli_picks_the_mujoco_forward_gait_only_with_mujoco(monkeypatch, capsys):
+    """``plan --mujoco`` plans with the forward gait for MuJoCo execution (flat, wide boards);
+    without --mujoco the quasi-static default stays; --forward wins over both."""
+    import argparse
+
+    import omegaturn.planning as planning
+    from omegaturn.commands.plan import _primitives
+    from omegaturn.planning.primitives import default_forward_gait, mujoco_forward_gait
+    seen = []
+    monkeypatch.setattr(planning, "build_primitives", lambda *a, **kw: seen.append(kw["forward_gait"]) or [])
+
+    def args(mujoco, env=("flat", None)):
+        return argparse.Namespace(forward=None, env=env, peg_diameter_m=0.025, turn_angles_deg=None, steered=False,
+                                  cache="none", mujoco=mujoco)
+    _primitives(args("closed"), ROBOT, None, False, None, None)
+    assert seen[-1] == mujoco_forward_gait(ROBOT) and "forward gait for MuJoCo execution" in capsys.readouterr().out
+    _primitives(args(None), ROBOT, None, False, None, None)
+    assert seen[-1] is None  # build_primitives' own default, default_forward_gait
+    assert default_forward_gait(ROBOT) != mujoco_forward_gait(ROBOT)
+    # a narrow board keeps the channel gait (no gait that fits the channel agrees with MuJoCo)
+    _primitives(args("open", ("pegboard", 0.4)), ROBOT, None, True, None, None)
+    assert seen[-1] != mujoco_forward_gait(ROBOT) and seen[-1].A == pytest.approx(math.radians(50))

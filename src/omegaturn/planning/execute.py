@@ -16,10 +16,9 @@ with ``stopped: no progress ...`` when the cost to go has not fallen below its l
 (by at least half a cycle) for K cycles run: ``stall_cycles`` (default 10), or twice the longest
 step the loop runs (a turn primitive in its from-rest form) when that is more, so that a window
 always holds at least two steps and one long turn that goes wrong (offset turns take up to 17
-cycles) is not judged alone. Measured against
-the lowest value so far, not over a sliding window, the rule lets a loop that loses ground for a
-while and recovers go on (two closed-loop offset trials on flat ground rose by 2 and 8 cycles
-after a turn and then arrived).
+cycles) is not judged alone. Measured against the lowest value so far, not over a sliding window,
+the rule lets a loop that loses ground for a while and recovers go on (two closed-loop offset
+trials in MuJoCo on flat ground rose by 2 and 8 cycles after a turn and then arrived).
 The executor is any callable, so the logic is tested on fake measured poses; the MuJoCo executor
 (:class:`MujocoExecutor`) drives one scene, the schedule growing step by step, and counts the
 robot's contacts with the pegs at every control tick (MuJoCo's ``data.contact``).
@@ -178,8 +177,8 @@ def run_closed_loop(start, goal, primitives, scene: Scene, robot: Robot, execute
     plan_kw : dict or None
         More keywords of ``plan_path`` (e.g. ``weight``, ``resolution_m``).
     stall_cycles : float
-        K of the no-progress stop (:func:`no_progress`; raised to twice the longest primitive's
-        cycles); ``math.inf`` turns it off.
+        K of the no-progress stop (:func:`no_progress`; raised to twice the longest step the loop
+        runs, a turn primitive in its from-rest form); ``math.inf`` turns it off.
     """
     goal_tol_m = 0.25 * robot.body_length_m if goal_tol_m is None else goal_tol_m
     history = []  # (cycles run, cost to go) at each re-plan
