@@ -11,7 +11,7 @@ import pytest
 from omegaturn.cli import main
 from omegaturn.planning import PlanNotFoundError, Scene, build_primitives, plan_path
 from omegaturn.gaits import Serpenoid
-from omegaturn.planning.execute import first_step, goal_reached, run_closed_loop
+from omegaturn.planning.execute import first_step, goal_reached, no_progress, run_closed_loop
 from omegaturn.quasistatic import se2_compose, se2_inverse
 from omegaturn.robot import Robot
 from omegaturn.schedule import Schedule, load_schedule, simulate_schedule
@@ -205,6 +205,47 @@ def test_closed_loop_replans_from_measured_poses(prims):
     assert first_step(plan, prims).cycles <= plan.primitives[0].cycles
 
 
+def test_no_progress_rule():
+    """The stop rule on cost-to-go histories (cycles run, cycles of the re-plan)."""
+    assert no_progress([(0, 20)]) is None
+    assert no_progress([(c, 20 - c) for c in range(15)]) is None  # on track: one cycle per cycle
+    assert no_progress([(c, 20 - c / 4) for c in range(15)]) is None  # slow, new lows every two cycles
+    still = [(c, 20) for c in range(11)]  # a robot that does not move
+    assert no_progress(still[:10]) is None  # 9 cycles without a new low: goes on
+    stall = no_progress(still)
+    assert stall is not None and stall.startswith("stopped: no progress") and "K = 10" in stall
+    # a loop that loses ground after a long turn and recovers is judged from its lowest value so far
+    # (the shape of a closed-loop offset trial in MuJoCo that arrived at 57 cycles)
+    assert no_progress([(0, 47), (30, 18), (38, 9), (47, 17), (53, 4)]) is None
+    assert no_progress([(0, 47), (30, 18), (38, 9), (47, 17), (48, 17)]) is not None
+    assert no_progress([(0, 20), (5, 19.8), (10, 19.6)]) is not None  # drops under half a cycle do not count
+
+
+def _scaled_executor(start, scale):
+    """A fake robot whose steps move the body ``scale`` times the predicted translation (turns exact)."""
+    def execute(step, first):
+        p = step.start if first else step
+        dx, dy, dth = p.delta
+        execute.pose = tuple(se2_compose(np.array(execute.pose), np.array([scale * dx, scale * dy, dth])))
+        return execute.pose
+    execute.pose = start
+    return execute
+
+
+def test_closed_loop_stops_when_the_robot_makes_no_progress(prims):
+    """A robot that does not move (as the 80 deg serpenoid in MuJoCo on flat ground): the loop stops
+    after K = 10 cycles with the reason, instead of spending its whole cycle budget."""
+    goal = (START[0] + 1.0 * L, START[1], None)
+    res = run_closed_loop(START, goal, prims, Scene.flat(), ROBOT, _scaled_executor(START, 0.0), max_cycles=200)
+    assert not res.reached and res.message.startswith("stopped: no progress"), res.message
+    assert "BL from the goal" in res.message
+    longest = max(p.start.cycles for p in prims if p.turn_deg != 0)
+    assert 10 <= res.cycles <= max(10, 2 * longest) + longest  # K cycles, plus at most one step to close it
+    # a robot at half the predicted speed is slow, not stuck: it goes on and arrives
+    res = run_closed_loop(START, goal, prims, Scene.flat(), ROBOT, _scaled_executor(START, 0.5), max_cycles=200)
+    assert res.reached, res.message
+
+
 def test_mujoco_open_loop_turn_primitive(prims):
     """One turn primitive from rest, run open loop in MuJoCo on flat ground (about 4 cycles)."""
     pytest.importorskip("mujoco")
@@ -219,3 +260,27 @@ def test_mujoco_open_loop_turn_primitive(prims):
     # MuJoCo's turns track the quasi-static prediction to a few degrees (a -135 deg primitive turned
     # -135.2 deg in the benchmark; turn-by-angle's open-loop errors on flat ground are <= 10 deg)
     assert abs(m["heading_error_deg"]) <= 10.0
+
+
+def test_plan_cli_picks_the_mujoco_forward_gait_only_with_mujoco(monkeypatch, capsys):
+    """``plan --mujoco`` plans with the forward gait for MuJoCo execution (flat, wide boards);
+    without --mujoco the quasi-static default stays; --forward wins over both."""
+    import argparse
+
+    import omegaturn.planning as planning
+    from omegaturn.commands.plan import _primitives
+    from omegaturn.planning.primitives import default_forward_gait, mujoco_forward_gait
+    seen = []
+    monkeypatch.setattr(planning, "build_primitives", lambda *a, **kw: seen.append(kw["forward_gait"]) or [])
+
+    def args(mujoco, env=("flat", None)):
+        return argparse.Namespace(forward=None, env=env, peg_diameter_m=0.025, turn_angles_deg=None, steered=False,
+                                  cache="none", mujoco=mujoco)
+    _primitives(args("closed"), ROBOT, None, False, None, None)
+    assert seen[-1] == mujoco_forward_gait(ROBOT) and "forward gait for MuJoCo execution" in capsys.readouterr().out
+    _primitives(args(None), ROBOT, None, False, None, None)
+    assert seen[-1] is None  # build_primitives' own default, default_forward_gait
+    assert default_forward_gait(ROBOT) != mujoco_forward_gait(ROBOT)
+    # a narrow board keeps the channel gait (no gait that fits the channel agrees with MuJoCo)
+    _primitives(args("open", ("pegboard", 0.4)), ROBOT, None, True, None, None)
+    assert seen[-1] != mujoco_forward_gait(ROBOT) and seen[-1].A == pytest.approx(math.radians(50))
