@@ -52,7 +52,14 @@ def page(tmp_path_factory):
 
 
 def _set(d, title, value):
-    """Set a widget as a slider release does, and wait for the page to show the new numbers."""
+    """Set a widget as a slider release does, and wait for the page to show the new numbers.
+
+    A widget that already has ``value`` is left alone: setting it sends no change, so the page
+    would show nothing new and the wait below would only run out its 20 s (the page already shows
+    that value's numbers, which is all a caller reads).
+    """
+    if widget_value(d, title) == value:
+        return
     before = text(d, "ot-message"), text(d, "ot-turning")
     assert d.execute_script("return window.otSet(arguments[0], arguments[1])", title, value)
     t0 = time.time()
