@@ -89,9 +89,11 @@ def test_trial_records_contacts_and_torques():
 def test_cli_json_and_outputs(tmp_path, examples_dir, capsys):
     gif = tmp_path / "a.gif"
     xml = tmp_path / "scene.xml"
+    # --control-hz 10: the GIF has one frame per control tick (21 here instead of 101 at 50 Hz, each
+    # ~0.1 s of matplotlib); this test checks which files are written and what they hold, not the motion.
     rc = main([ "mujoco", str(examples_dir / "omega_turn.json"), "--env", "pegboard", "--spacing-bl", "0.3",
-               "--cycles", "1", "--period-s", "2", "--trials", "2", "--seed", "1", "--json", "--workers", "1",
-               "--no-progress", "--animate", str(gif), "--mjcf", str(xml), "-o", str(tmp_path / "t1.npz")])
+               "--cycles", "1", "--period-s", "2", "--control-hz", "10", "--trials", "2", "--seed", "1", "--json",
+               "--workers", "1", "--no-progress", "--animate", str(gif), "--mjcf", str(xml), "-o", str(tmp_path / "t1.npz")])
     assert rc == 0
     d = json.loads(capsys.readouterr().out)
     for k in ("rotation_deg_per_cycle", "rotation_deg_per_cycle_std", "trials", "stuck_trials", "environment"):
