@@ -6,6 +6,7 @@ simulated), so that a cached number can be edited and the report checked for it 
 
 import hashlib
 import json
+import shutil
 import sys
 from dataclasses import asdict
 
@@ -41,6 +42,31 @@ def _run(cache, warned=None):
                      warn=None if warned is None else warned.append)
 
 
+@pytest.fixture(scope="module")
+def _first_run_once(tmp_path_factory):
+    # The compiled link kernel from the start: a process that has not loaded numba solves its first
+    # 4096 time steps on the kernel's numpy twin (quasistatic.balance.NUMPY_LINKS_BUDGET), whose
+    # answers differ from the compiled kernel's in the last bits (6e-13 deg here), and the tests
+    # below compare a recomputed row with this run's exactly. Loading numba here makes both runs
+    # use the same kernel whatever ran before in this process (the test alone failed without it).
+    import omegaturn.quasistatic._coulomb_links  # noqa: F401  (imports numba)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(tasks_mod, "run_task", real_row)
+        cache = tmp_path_factory.mktemp("first_run") / "cache"
+        return cache, _run(cache)
+
+
+@pytest.fixture
+def first_run(_first_run_once, tmp_path, fixed_gaits):
+    """(cache, result) of a fresh ``_run`` into an empty cache, computed once per module: each test
+    gets its own copy of the cache folder (content-addressed files, nothing depends on the folder's
+    path) to damage, and the result that run returned."""
+    src, res = _first_run_once
+    cache = tmp_path / "cache"
+    shutil.copytree(src, cache)
+    return cache, res
+
+
 def _entries(cache):
     return sorted(p for p in cache.iterdir() if p.name.startswith("turn-task"))
 
@@ -53,9 +79,9 @@ def _omega90(res):
     return next(r for r in res.rows if r.id == "amplitude/theta_max=90/omega").simulated_deg
 
 
-def test_an_edited_cached_number_is_not_published(tmp_path, fixed_gaits):
-    cache = tmp_path / "cache"
-    truth = _omega90(_run(cache))
+def test_an_edited_cached_number_is_not_published(tmp_path, first_run):
+    cache, first = first_run
+    truth = _omega90(first)
     edited = 0
     for f in _entries(cache):
         e = json.loads(f.read_text())
@@ -74,9 +100,9 @@ def test_an_edited_cached_number_is_not_published(tmp_path, fixed_gaits):
     assert res.warnings == tuple(warned)
 
 
-def test_a_consistent_lie_is_caught_by_simulating_the_gait_again(tmp_path, fixed_gaits):
-    cache = tmp_path / "cache"
-    truth = _omega90(_run(cache))
+def test_a_consistent_lie_is_caught_by_simulating_the_gait_again(first_run):
+    cache, first = first_run
+    truth = _omega90(first)
     for f in _entries(cache):
         e = json.loads(f.read_text())
         r = e["result"]
@@ -91,9 +117,8 @@ def test_a_consistent_lie_is_caught_by_simulating_the_gait_again(tmp_path, fixed
 
 
 @pytest.mark.parametrize("garbage", ["{not json", "", "[]", '{"key": 1}'])
-def test_garbage_entries_are_recomputed(tmp_path, fixed_gaits, garbage):
-    cache = tmp_path / "cache"
-    first = _run(cache)
+def test_garbage_entries_are_recomputed(first_run, garbage):
+    cache, first = first_run
     files = _entries(cache)
     for f in files:
         f.write_text(garbage)
@@ -103,10 +128,9 @@ def test_garbage_entries_are_recomputed(tmp_path, fixed_gaits, garbage):
     assert len(warned) == len(files) and all("recomputed" in w for w in warned)
 
 
-def test_a_malformed_row_with_a_valid_digest_is_recomputed(tmp_path, fixed_gaits):
+def test_a_malformed_row_with_a_valid_digest_is_recomputed(first_run):
     """The KeyError of issue 10: an entry whose row lacks its fields."""
-    cache = tmp_path / "cache"
-    first = _run(cache)
+    cache, first = first_run
     f = _entries(cache)[0]
     e = json.loads(f.read_text())
     e["result"] = {"abs_rotation_deg": 1.0}
