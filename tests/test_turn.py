@@ -2,6 +2,7 @@
 quasi-static model (verified by simulating the whole schedule, also at twice the time steps), and
 the atlas's knob."""
 
+import functools
 import json
 import math
 
@@ -21,9 +22,16 @@ ROBOT = Robot()
 OMEGA = TwoWave.example()  # +85.2 deg per cycle on hard ground
 
 
+@functools.lru_cache(maxsize=None)
+def _omega_turn(angle_deg):
+    """``turn_by_angle(angle, OMEGA, ROBOT)``: deterministic, and its plan is frozen, so the tests
+    that read the plan of the same angle share one computation (135 deg: four tests)."""
+    return turn_by_angle(math.radians(angle_deg), OMEGA, ROBOT)
+
+
 @pytest.mark.parametrize("angle_deg", [10, 135, 270, -45, -180])
 def test_turn_by_angle_within_one_degree(angle_deg):
-    plan = turn_by_angle(math.radians(angle_deg), OMEGA, ROBOT)
+    plan = _omega_turn(angle_deg)
     # The issue's target is 1 deg. The root finder's own tolerance is 0.01 deg; the re-simulation
     # at twice the time steps measures the time-discretization error (0.05 deg here).
     assert abs(plan.error_deg) <= 0.02
@@ -41,7 +49,7 @@ def test_turn_by_angle_within_one_degree(angle_deg):
 
 
 def test_turn_negative_is_the_mirror():
-    a, b = turn_by_angle(math.radians(135), OMEGA, ROBOT), turn_by_angle(math.radians(-135), OMEGA, ROBOT)
+    a, b = _omega_turn(135), _omega_turn(-135)
     # the same layout and amplitude: rasterized swept areas of mirror images differ slightly, and
     # areas within 1 % are a tie broken by the fixed layout order
     assert b.partial_scale == pytest.approx(a.partial_scale, abs=1e-8)
@@ -152,7 +160,7 @@ def test_fewest_cycles_then_smallest_swept_area():
 def test_layouts_compete_on_swept_area():
     """135 deg with the omega turn: two cycles, the reduced one last, first or both; the smallest
     swept area wins, and the layout that sweeps most, given alone, is what is returned."""
-    p = turn_by_angle(math.radians(135), OMEGA, ROBOT)
+    p = _omega_turn(135)
     assert sorted(c["layout"] for c in p.candidates) == ["partial first", "partial last", "uniform"]
     assert all(c["cycles"] == 2 for c in p.candidates)
     areas = {c["layout"]: c["swept_area_bl2"] * ROBOT.body_length_m ** 2 for c in p.candidates}
@@ -204,7 +212,7 @@ def test_closed_loop_replans_on_the_measured_heading(angle_deg):
     heading ends within the 1 deg tolerance, and with the true ratio as its prior in the fewest cycles."""
     plant = _cal(0.7, 1.0)
     target = math.radians(angle_deg)
-    plan = turn_by_angle(target, OMEGA, ROBOT)
+    plan = _omega_turn(angle_deg)
     open_loop = float(plant.predict(plan.result, OMEGA)[-1])
     assert abs(math.degrees(open_loop - target)) > 2.0  # the case the loop is for
     ctl = ClosedLoopTurn(target, OMEGA, ROBOT)
