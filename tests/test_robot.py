@@ -66,6 +66,22 @@ def test_self_collision_agrees_with_brute_force(angles):
             assert not hit
 
 
+@pytest.mark.parametrize("robot", [Robot(n_joints=3), Robot(n_joints=8), Robot(n_joints=14, link_width_m=0.09),
+                                   Robot(n_joints=5, link_lengths_m=(0.07, 0.2, 0.05, 0.14, 0.3, 0.1),
+                                         link_widths_m=(0.03, 0.02, 0.025, 0.05, 0.03, 0.04))])
+def test_minimum_skips_only_pairs_that_cannot_hold_it(robot):
+    # The minimum over pairs skips pairs by a lower bound of their clearance (omegaturn._clearance);
+    # it must be exactly the minimum of every pair's clearance, on shapes from nearly straight to
+    # tightly folded (most time steps penetrating), in any batch shape.
+    rng = np.random.default_rng(robot.n_joints)
+    for spread in (0.3, 1.0, 2.0, 3.0):
+        th = rng.uniform(-spread, spread, (3, 50, robot.n_joints))
+        every = self_collision_clearance(th, robot, per_pair=True)
+        assert np.array_equal(self_collision_clearance(th, robot), every.min(axis=-1))
+    th[1, 7, 2] = np.nan  # a NaN angle gives NaN, as the minimum of every pair does
+    assert np.isnan(self_collision_clearance(th, robot)[1, 7]) and self_collision_clearance(np.zeros((0, robot.n_joints)), robot).shape == (0,)
+
+
 def test_folded_chain_collides():
     r = Robot(n_joints=4)
     th = np.array([[2.8, 2.8, 0.0, 0.0]])  # folds link 2 back over link 0

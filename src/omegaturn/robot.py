@@ -21,6 +21,7 @@ from functools import cached_property
 import numpy as np
 
 from ._validate import InputError, check_int, check_real
+from ._clearance import min_clearance
 
 __all__ = [
     "Robot",
@@ -407,14 +408,6 @@ def link_corners(angle: np.ndarray, centre: np.ndarray, robot: Robot) -> np.ndar
             + signs[:, 1, None] * hw * n[..., None, :])
 
 
-def _point_segment_distance(p, a, b):
-    ab = b - a
-    denom = np.maximum(np.sum(ab * ab, axis=-1), 1e-300)
-    s = np.clip(np.sum((p - a) * ab, axis=-1) / denom, 0.0, 1.0)
-    d = p - (a + s[..., None] * ab)
-    return np.sqrt(np.sum(d * d, axis=-1))
-
-
 def self_collision_clearance(theta: np.ndarray, robot: Robot, *, per_pair: bool = False,
                              kin: ChainKinematics | None = None) -> np.ndarray:
     """Signed clearance (m) between non-adjacent links, modelled as rectangles of the link size.
@@ -442,32 +435,8 @@ def self_collision_clearance(theta: np.ndarray, robot: Robot, *, per_pair: bool 
     if len(pairs) == 0:
         out = np.full(np.shape(theta)[:-1] + ((0,) if per_pair else ()), np.inf)
         return out
-    corners = link_corners(kin.angle, kin.centre, robot)  # (..., T, L, 4, 2)
-    A = corners[..., pairs[:, 0], :, :]  # (..., T, P, 4, 2)
-    B = corners[..., pairs[:, 1], :, :]
-    ca, cb = kin.centre[..., pairs[:, 0], :], kin.centre[..., pairs[:, 1], :]
-    aa, ab = kin.angle[..., pairs[:, 0]], kin.angle[..., pairs[:, 1]]
-    axes = np.stack([_unit(aa), _left(aa), _unit(ab), _left(ab)], axis=-2)  # (..., P, 4, 2)
-    hl, hw = robot.lengths / 2, robot.widths / 2
-    hla, hwa = hl[pairs[:, 0], None], hw[pairs[:, 0], None]  # (P, 1)
-    hlb, hwb = hl[pairs[:, 1], None], hw[pairs[:, 1], None]
-    d = cb - ca
-
-    def radius(axis_t, axis_n, u, hl, hw):
-        return hl * np.abs(np.sum(axis_t * u, -1)) + hw * np.abs(np.sum(axis_n * u, -1))
-
-    ta, na, tb, nb = _unit(aa)[..., None, :], _left(aa)[..., None, :], _unit(ab)[..., None, :], _left(ab)[..., None, :]
-    overlap = (radius(ta, na, axes, hla, hwa) + radius(tb, nb, axes, hlb, hwb)
-               - np.abs(np.sum(d[..., None, :] * axes, -1)))
-    penetration = overlap.min(axis=-1)  # > 0 means every axis overlaps: intersecting
-    # Separated rectangles: exact distance is the smallest vertex-to-edge distance either way.
-    Ae0, Ae1 = A, np.roll(A, -1, axis=-2)
-    Be0, Be1 = B, np.roll(B, -1, axis=-2)
-    dAB = _point_segment_distance(A[..., :, None, :], Be0[..., None, :, :], Be1[..., None, :, :])
-    dBA = _point_segment_distance(B[..., :, None, :], Ae0[..., None, :, :], Ae1[..., None, :, :])
-    dist = np.minimum(dAB.min(axis=(-1, -2)), dBA.min(axis=(-1, -2)))
-    clearance = np.where(penetration > 0, -penetration, dist)
-    return clearance if per_pair else clearance.min(axis=-1)
+    # the arithmetic of every pair, less the pairs that cannot hold the minimum (omegaturn._clearance)
+    return min_clearance(kin.angle, kin.centre, robot.lengths, robot.widths, pairs, per_pair=per_pair)
 
 
 def joint_limit_margin(theta: np.ndarray, robot: Robot) -> np.ndarray:
