@@ -19,8 +19,12 @@ demo: $(STAMP)
 	@echo "wrote demo_out/omega_turn_frames.png and demo_out/omega_turn.json"
 
 # The suite runs in up to 4 worker processes (pytest-xdist; one per core on smaller machines).
+# Bytecode is written even where PYTHONDONTWRITEBYTECODE is set: every worker collects the whole
+# suite, and without pytest's cached assertion rewrites and the package's .pyc files collection
+# alone costs each worker about 10 s more CPU (the files go to __pycache__, git-ignored, where
+# numba's kernel cache already lives).
 test: $(STAMP)
-	$(BIN)/python -m pytest -n auto --maxprocesses 4
+	env -u PYTHONDONTWRITEBYTECODE $(BIN)/python -m pytest -n auto --maxprocesses 4
 
 # The documentation site: static HTML in docs/_build/html (open docs/_build/html/index.html).
 # Warnings are errors: a broken cross-reference, an undocumented public parameter or a failing
