@@ -332,13 +332,13 @@ def test_ctrl_c_stops_within_two_seconds_in_one_line(examples_dir):
     """SIGINT in the middle of a long run: exit 130 within 2 s, one line, no traceback.
 
     The child imports the CLI, says "ready" and then runs ``main`` as the ``omegaturn`` script
-    does, so the signal is sent once start-up is over however loaded the machine is (300 cycles
-    take about 8 s on an idle machine; the signal comes 1 s into the run).
+    does, so the signal is sent once start-up is over however loaded the machine is (3000 cycles
+    take about 8 s at load 2.7, 300 about 1 s; the signal comes 1 s into the run).
     """
     code = ("import sys; from omegaturn.cli import main; print('ready', flush=True); "
             "sys.exit(main(sys.argv[1:]))")
     proc = subprocess.Popen([sys.executable, "-c", code, "simulate", str(examples_dir / "omega_turn.json"),
-                             "--cycles", "300"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=_env())
+                             "--cycles", "3000"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=_env())
     try:
         assert proc.stdout.readline() == b"ready\n"
         time.sleep(1.0)
