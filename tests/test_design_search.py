@@ -139,12 +139,21 @@ def test_optimum_does_not_depend_on_the_blas_thread_count(tmp_path):
             "optimize_two_wave; r = optimize_two_wave(Robot(n_joints=6), k_f=1.5, k_o=1.0, seed=3, "
             "optimizer=OptimizeSettings(n_starts=6, n_screen=6, n_local=2, max_iter=15)); "
             "print(json.dumps([r.objective_deg, r.gait.to_file_dict()]))")
-    out = []
+    procs = []  # both at once: each is mostly its own start-up and optimization, on its own core
     for threads in ("1", "2"):
         env = {**os.environ, "OPENBLAS_NUM_THREADS": threads, "OMP_NUM_THREADS": threads}
-        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
-        assert p.returncode == 0, p.stderr[-2000:]
-        out.append(json.loads(p.stdout.strip().splitlines()[-1]))
+        procs.append(subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
+                                      stderr=subprocess.PIPE, text=True, env=env))
+    out = []
+    try:
+        for p in procs:
+            stdout, stderr = p.communicate(timeout=300)
+            assert p.returncode == 0, stderr[-2000:]
+            out.append(json.loads(stdout.strip().splitlines()[-1]))
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
     assert out[0] == out[1]
 
 
