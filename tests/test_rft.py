@@ -1,5 +1,6 @@
 """Granular resistive force theory: the element law, its presets and user tables (CSV)."""
 
+import functools
 import json
 import math
 
@@ -27,13 +28,16 @@ def _random_elements(n=300, shape=None):
     return v, t, w
 
 
+@functools.cache
 def _laws():
+    """The preset laws and one read from a CSV table, built when a test first asks (about 1 s: at
+    import, every pytest-xdist worker would pay for it while collecting)."""
     laws = {name: GranularRFT.from_preset(name) for name in PRESETS}
     laws["csv"] = GranularRFT.from_csv(preset_table("glass-3mm-cp"))
     return laws
 
 
-LAWS = _laws()
+LAW_NAMES = [*PRESETS, "csv"]  # the keys of _laws()
 
 
 @pytest.fixture(scope="module")
@@ -90,9 +94,9 @@ def test_isotropic_law_simulates_like_coulomb(omega):
 # Properties of the law
 # --------------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("name", list(LAWS))
+@pytest.mark.parametrize("name", LAW_NAMES)
 def test_forces_odd_in_velocity_and_mirror_symmetric(name):
-    law = LAWS[name]
+    law = _laws()[name]
     v, t, w = _random_elements()
     F = law.forces(v, t, w, smooth=0.05)
     # Odd polynomial lift: exact up to rounding.
@@ -106,9 +110,9 @@ def test_forces_odd_in_velocity_and_mirror_symmetric(name):
     assert np.max(np.abs(law.forces(v @ R.T, t @ R.T, w, smooth=0.05) - F @ R.T)) < 1e-12
 
 
-@pytest.mark.parametrize("name", list(LAWS))
+@pytest.mark.parametrize("name", LAW_NAMES)
 def test_rate_independent_and_dissipative(name):
-    law = LAWS[name]
+    law = _laws()[name]
     v, t, w = _random_elements()
     F = law.forces(v, t, w, smooth=1e-3)
     # Speed does not matter: scaling v and the rounding speed together leaves F unchanged (1e-13).
@@ -122,10 +126,10 @@ def test_rate_independent_and_dissipative(name):
     assert np.all(Fu[:, 0] * u[:, 0] <= 1e-15) and np.all(Fu[:, 1] * u[:, 1] <= 1e-15)
 
 
-@pytest.mark.parametrize("name", list(LAWS))
+@pytest.mark.parametrize("name", LAW_NAMES)
 @pytest.mark.parametrize("backend", ["auto", "numpy"])
 def test_jacobian_matches_finite_differences(name, backend):
-    law = LAWS[name]
+    law = _laws()[name]
     v, t, w = _random_elements(60)
     for smooth in (1e-2, 0.5):
         F, J = law.forces(v, t, w, smooth=smooth, jacobian=True, backend=backend)
@@ -141,7 +145,7 @@ def test_jacobian_matches_finite_differences(name, backend):
 
 
 def test_compiled_kernels_match_numpy():
-    law = LAWS["glass-3mm-lp"]
+    law = _laws()["glass-3mm-lp"]
     v, t, w = _random_elements(shape=(7, 40))
     sm = RNG.uniform(0, 0.3, (7, 1))
     F1, J1 = law.forces(v, t, w, smooth=sm, jacobian=True)
@@ -164,7 +168,7 @@ def test_compiled_kernels_match_numpy():
 def test_sideways_drag_exceeds_axial_drag(name):
     """A straight body dragged sideways meets more resistance than one dragged along its axis."""
     robot = Robot()
-    law = LAWS[name]
+    law = _laws()[name]
     theta = np.zeros((1, robot.n_joints))
     el = body_elements(theta, theta, robot, n_quad=6, frame="head")
     for_side = law.forces(np.broadcast_to([0.0, 1.0], el.p.shape), el.t, el.w, smooth=1e-9).sum(-2)
@@ -179,7 +183,7 @@ def test_sideways_drag_exceeds_axial_drag(name):
 def test_harmonic_series_follows_the_analytic_curves():
     psi = np.linspace(0, HALF_PI, 1801)
     for name in PRESETS:
-        law = LAWS[name]
+        law = _laws()[name]
         fp, fn = law.curve(psi)
         tp, tn = law.curves.f_par(psi), law.curves.f_perp(psi)
         # f_perp is smooth on the circle: spectral accuracy (1e-5 of its peak with 16 harmonics).
@@ -200,7 +204,7 @@ def test_harmonic_series_follows_the_analytic_curves():
 
 @pytest.mark.parametrize("name", list(PRESETS))
 def test_csv_of_a_preset_reproduces_the_preset(name, tmp_path, omega):
-    law = LAWS[name]
+    law = _laws()[name]
     path = write_curves_csv(tmp_path / f"{name}.csv", law)
     user = parse_medium(f"granular:{path}")
     v, t, w = _random_elements()
@@ -219,7 +223,7 @@ def test_csv_of_a_preset_reproduces_the_preset(name, tmp_path, omega):
 def test_shipped_tables_are_the_presets(name):
     """data/granular_NAME.csv holds the preset's curves (regenerated, compared to 1e-9)."""
     tab = read_curves_csv(preset_table(name))
-    fp, fn = LAWS[name].curve(np.radians(np.asarray(tab.attack_angle_deg)))
+    fp, fn = _laws()[name].curve(np.radians(np.asarray(tab.attack_angle_deg)))
     assert np.max(np.abs(np.asarray(tab.f_parallel) - np.maximum(fp, 0))) < 1e-9  # 10 digits written
     assert np.max(np.abs(np.asarray(tab.f_perpendicular) - np.maximum(fn, 0))) < 1e-9
 
@@ -286,7 +290,7 @@ def test_cli_simulate_granular(capsys, examples_dir, tmp_path):
     g = str(examples_dir / "omega_turn.json")
     assert main(["simulate", g, "--medium", "granular:glass-3mm-lp", "--steps", "32", "--quad", "6"]) == 0
     assert "rotation per cycle" in capsys.readouterr().out
-    csv = write_curves_csv(tmp_path / "mine.csv", LAWS["plastic-6mm"])
+    csv = write_curves_csv(tmp_path / "mine.csv", _laws()["plastic-6mm"])
     assert main(["simulate", g, "--medium", f"granular:{csv}", "--steps", "32", "--quad", "6", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["converged"] is True
     for bad in ("granular:nope", f"granular:{_write(tmp_path, GOOD.replace('0.35', 'x'), 'bad.csv')}"):
