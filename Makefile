@@ -18,13 +18,17 @@ demo: $(STAMP)
 	$(BIN)/omegaturn simulate examples/omega_turn.json --frames demo_out/omega_turn_frames.png --save demo_out/omega_turn.json
 	@echo "wrote demo_out/omega_turn_frames.png and demo_out/omega_turn.json"
 
-# The suite runs in up to 4 worker processes (pytest-xdist; one per core on smaller machines).
+# The suite runs in pytest-xdist worker processes: one more than the cores, at most 4 (override:
+# make test TEST_WORKERS=2). Part of the suite waits rather than computes (the servo emulator runs
+# in real time, subprocesses start, a browser loads), and the extra worker fills those waits: on
+# the 2-core machine 2 workers took 147 s, 3 took 123 s, 4 took 134 s (docs/development.md).
+TEST_WORKERS ?= $(shell $(PY) -c "import os; n = len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else os.cpu_count() or 1; print(min(4, n + 1))" 2>/dev/null || echo 2)
 # Bytecode is written even where PYTHONDONTWRITEBYTECODE is set: every worker collects the whole
 # suite, and without pytest's cached assertion rewrites and the package's .pyc files collection
 # alone costs each worker about 10 s more CPU (the files go to __pycache__, git-ignored, where
 # numba's kernel cache already lives).
 test: $(STAMP)
-	env -u PYTHONDONTWRITEBYTECODE $(BIN)/python -m pytest -n auto --maxprocesses 4
+	env -u PYTHONDONTWRITEBYTECODE $(BIN)/python -m pytest -n $(TEST_WORKERS)
 
 # The documentation site: static HTML in docs/_build/html (open docs/_build/html/index.html).
 # Warnings are errors: a broken cross-reference, an undocumented public parameter or a failing
