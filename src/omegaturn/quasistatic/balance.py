@@ -111,7 +111,9 @@ def _numpy_links(theta, polish) -> bool:
     """Whether this closed-form link problem goes to the numpy twin (:mod:`._coulomb_links_np`): a
     polished solve while numba is not loaded and the twin's budget (``NUMPY_LINKS_BUDGET`` time
     steps per process) lasts, or any solve without numba. Polished answers of both agree to about
-    1e-13 relative (``tests/test_coulomb_numpy.py``), so the choice changes time, not results."""
+    1e-13 relative (``tests/test_coulomb_numpy.py``; 6e-13 deg of the example omega turn's 85.16
+    deg), so the choice changes time, and results only far below any tolerance a number is
+    reported, cached or compared with (1e-9 deg in the golden tests); not bit for bit."""
     import sys
     steps = int(np.prod(np.shape(theta)[:-1]))
     if polish and "numba" not in sys.modules and _numpy_links_used[0] + steps <= NUMPY_LINKS_BUDGET:
