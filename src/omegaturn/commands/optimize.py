@@ -35,7 +35,7 @@ def register(sub):
                         "(the paper's iterative height-function method)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts, integer >= 0 (default 0)")
     p.add_argument("--workers", type=int, default=None, help="processes for the local runs (default 1)")
-    p.add_argument("--starts", type=int, default=None, help="starts, a scrambled Sobol set (default 32)")
+    p.add_argument("--starts", type=int, default=None, help="starts, a scrambled Sobol set (default 48)")
     p.add_argument("--local", type=int, default=None, help="screened starts refined at full resolution (default 4)")
     p.add_argument("--min-joint-margin-deg", type=float, default=None, metavar="DEG",
                    help="required margin to the joint limit at every instant (default 0)")

@@ -18,7 +18,10 @@ class OptimizeSettings:
     Parameters
     ----------
     n_starts : int
-        Random starts drawn (seeded) and simulated in one batched call.
+        Random starts drawn (a seeded, scrambled Sobol set) and simulated in one batched call.
+        48, every one screened: over 10 seeds of each of the 23 hard-ground conditions of the
+        studies no seed ends more than 0.48 deg below the best value found; 32 missed the k_o = 0,
+        theta_max = 90 deg optimum by 10 deg for one seed in ten (``docs/concepts/optimizer.md``).
     n_local : int
         Full local runs (direct method): from the ends of the best screening runs that ended at
         different optima (values more than 0.01 deg apart), or, without screening, from the best
@@ -73,9 +76,9 @@ class OptimizeSettings:
         differences otherwise (granular RFT); "exact" requires it; "fd" always differences.
     """
 
-    n_starts: int = 32
+    n_starts: int = 48
     n_local: int = 4
-    n_screen: int = 32
+    n_screen: int = 48
     screen_iter: int = 20
     max_iter: int = 80
     ftol: float = 1e-6
