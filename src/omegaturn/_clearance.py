@@ -20,22 +20,24 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["pair_clearance", "min_clearance"]
+__all__ = ["unit_vectors", "left_normals", "rectangle_corners", "pair_clearance", "min_clearance"]
 
 _SIGNS = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float)
 
 
-def _unit(a):
+def unit_vectors(a):
+    """(cos a, sin a), (..., 2): the unit vectors of the angles ``a`` (rad)."""
     return np.stack([np.cos(a), np.sin(a)], axis=-1)
 
 
-def _left(a):
+def left_normals(a):
+    """(-sin a, cos a), (..., 2): the unit vectors turned a quarter turn counter-clockwise."""
     return np.stack([-np.sin(a), np.cos(a)], axis=-1)
 
 
-def _corners(angle, centre, hl, hw):
+def rectangle_corners(angle, centre, hl, hw):
     """Corners (..., 4, 2) of rectangles (..., ) with half sizes ``hl``, ``hw`` (...,)."""
-    t, n = _unit(angle), _left(angle)
+    t, n = unit_vectors(angle), left_normals(angle)
     return (centre[..., None, :] + _SIGNS[:, 0, None] * hl[..., None, None] * t[..., None, :]
             + _SIGNS[:, 1, None] * hw[..., None, None] * n[..., None, :])
 
@@ -66,14 +68,14 @@ def pair_clearance(aa, ca, ab, cb, hla, hwa, hlb, hwb):
         Smallest vertex-to-edge distance of separated pairs, minus the separating-axis
         penetration depth of intersecting ones.
     """
-    A, B = _corners(aa, ca, hla, hwa), _corners(ab, cb, hlb, hwb)
-    axes = np.stack([_unit(aa), _left(aa), _unit(ab), _left(ab)], axis=-2)  # (..., 4, 2)
+    A, B = rectangle_corners(aa, ca, hla, hwa), rectangle_corners(ab, cb, hlb, hwb)
+    axes = np.stack([unit_vectors(aa), left_normals(aa), unit_vectors(ab), left_normals(ab)], axis=-2)  # (..., 4, 2)
     d = cb - ca
 
     def radius(axis_t, axis_n, u, hl, hw):
         return hl * np.abs(np.sum(axis_t * u, -1)) + hw * np.abs(np.sum(axis_n * u, -1))
 
-    ta, na, tb, nb = _unit(aa)[..., None, :], _left(aa)[..., None, :], _unit(ab)[..., None, :], _left(ab)[..., None, :]
+    ta, na, tb, nb = unit_vectors(aa)[..., None, :], left_normals(aa)[..., None, :], unit_vectors(ab)[..., None, :], left_normals(ab)[..., None, :]
     overlap = (radius(ta, na, axes, hla[..., None], hwa[..., None]) + radius(tb, nb, axes, hlb[..., None], hwb[..., None])
                - np.abs(np.sum(d[..., None, :] * axes, -1)))
     penetration = overlap.min(axis=-1)  # > 0 means every axis overlaps: intersecting

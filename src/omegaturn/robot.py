@@ -21,7 +21,7 @@ from functools import cached_property
 import numpy as np
 
 from ._validate import InputError, check_int, check_real
-from ._clearance import min_clearance
+from ._clearance import left_normals, min_clearance, rectangle_corners, unit_vectors
 
 __all__ = [
     "Robot",
@@ -268,14 +268,6 @@ class ChainKinematics:
     centre_rate: np.ndarray | None = None
 
 
-def _unit(a):
-    return np.stack([np.cos(a), np.sin(a)], axis=-1)
-
-
-def _left(a):
-    return np.stack([-np.sin(a), np.cos(a)], axis=-1)
-
-
 def chain_kinematics(theta: np.ndarray, robot: Robot, dtheta: np.ndarray | None = None
                      ) -> ChainKinematics:
     """Link orientations and centres in the shape frame (head link centred at the origin, along +x).
@@ -291,7 +283,7 @@ def chain_kinematics(theta: np.ndarray, robot: Robot, dtheta: np.ndarray | None 
         raise InputError(f"theta: last axis has {theta.shape[-1]} joints, robot has {robot.n_joints}")
     zeros = np.zeros(theta.shape[:-1] + (1,))
     a = np.concatenate([zeros, np.cumsum(theta, axis=-1)], axis=-1)  # (..., T, N+1)
-    t = _unit(a)
+    t = unit_vectors(a)
     # front end of link 0 at +L_0/2; front end of link i+1 = rear end of link i = front_i - L_i t_i.
     if robot.link_lengths_m is None:
         L = robot.link_length_m
@@ -313,7 +305,7 @@ def chain_kinematics(theta: np.ndarray, robot: Robot, dtheta: np.ndarray | None 
     if dtheta.shape != theta.shape:
         raise InputError(f"dtheta: shape {dtheta.shape} differs from theta's {theta.shape}")
     da = np.concatenate([zeros, np.cumsum(dtheta, axis=-1)], axis=-1)
-    dt = _left(a) * da[..., None]
+    dt = left_normals(a) * da[..., None]
     dfront = np.concatenate([np.zeros_like(front0), -along(dt)], axis=-2)
     dcentre = dfront - 0.5 * L * dt
     return ChainKinematics(angle=a, centre=centre, angle_rate=da, centre_rate=dcentre)
@@ -376,7 +368,7 @@ def backbone_points(theta: np.ndarray, robot: Robot) -> np.ndarray:
     ((1, 4, 2), 0.3)
     """
     kin = chain_kinematics(theta, robot)
-    t = _unit(kin.angle)
+    t = unit_vectors(kin.angle)
     L = robot.lengths[:, None]
     fronts = kin.centre + 0.5 * L * t
     tail = kin.centre[..., -1:, :] - 0.5 * L[-1] * t[..., -1:, :]
@@ -400,12 +392,7 @@ def link_corners(angle: np.ndarray, centre: np.ndarray, robot: Robot) -> np.ndar
     ndarray, shape (..., N+1, 4, 2)
         Corners (m).
     """
-    t = _unit(angle)
-    n = _left(angle)
-    hl, hw = robot.lengths[:, None, None] / 2, robot.widths[:, None, None] / 2  # (N+1, 1, 1)
-    signs = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float)
-    return (centre[..., None, :] + signs[:, 0, None] * hl * t[..., None, :]
-            + signs[:, 1, None] * hw * n[..., None, :])
+    return rectangle_corners(angle, centre, robot.lengths / 2, robot.widths / 2)
 
 
 def self_collision_clearance(theta: np.ndarray, robot: Robot, *, per_pair: bool = False,

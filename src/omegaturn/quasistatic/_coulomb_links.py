@@ -273,6 +273,16 @@ def _rel(buf, length):
 
 
 @_njit
+def _direction(buf, step):
+    """The Newton step ``-H^-1 g`` of the terms in ``buf`` into ``step``; returns the slope ``g . step``."""
+    g0 = buf[1]
+    g1 = buf[2]
+    g2 = buf[3]
+    solve_sym3(buf[4], buf[5], buf[6], buf[7], buf[8], buf[9], -g0, -g1, -g2, step)
+    return g0 * step[0] + g1 * step[1] + g2 * step[2]
+
+
+@_njit
 def _newton(c, t, uc, da, W, L, xi, eps, rtol, iters, length, buf, trial, step):
     """Newton + Armijo on the smoothed dissipation at one smoothing speed; xi updated in place.
 
@@ -290,11 +300,7 @@ def _newton(c, t, uc, da, W, L, xi, eps, rtol, iters, length, buf, trial, step):
         if _rel(buf, length) <= rtol:
             return 1
         D0 = buf[0]
-        g0 = buf[1]
-        g1 = buf[2]
-        g2 = buf[3]
-        solve_sym3(buf[4], buf[5], buf[6], buf[7], buf[8], buf[9], -g0, -g1, -g2, step)
-        slope = g0 * step[0] + g1 * step[1] + g2 * step[2]
+        slope = _direction(buf, step)
         if not slope < 0.0:
             return 0
         _eval(c, t, uc, da, W, L, xi[0] + step[0], xi[1] + step[1], xi[2] + step[2], eps, trial)
@@ -333,11 +339,7 @@ def _polish(c, t, uc, da, W, L, xi, eps, length, buf, trial, step):
     for _ in range(POLISH):
         if r <= POLISH_FLOOR:
             break
-        g0 = buf[1]
-        g1 = buf[2]
-        g2 = buf[3]
-        solve_sym3(buf[4], buf[5], buf[6], buf[7], buf[8], buf[9], -g0, -g1, -g2, step)
-        slope = g0 * step[0] + g1 * step[1] + g2 * step[2]
+        slope = _direction(buf, step)
         if not slope < 0.0:
             break
         _eval(c, t, uc, da, W, L, xi[0] + step[0], xi[1] + step[1], xi[2] + step[2], eps, trial)
@@ -443,23 +445,22 @@ def _hessians_all(c, t, uc, da, W, L, xi, eps_rel, H):
         H[k, 2, 2] = buf[9]
 
 
-def hessians(theta, dtheta, xi, *, link_length, masses, gravity, eps_rel):
+def hessians(c, t, uc, dalpha, load, xi, *, link_length, eps_rel):
     """The Hessian of the smoothed dissipation with respect to the body velocity at each step of one
     cycle, at the solution ``xi`` (the implicit-function gradient's ``H``).
 
     Parameters
     ----------
-    theta, dtheta : (T, N) joint angles (rad) and phase rates; xi : (T, 3) body velocities (the
-    solution); link_length : float or (N+1,); masses : (N+1,); gravity : float; eps_rel : the final
+    c, t, uc : (T, N+1, 2) and dalpha, load : (T, N+1), the link elements of :func:`link_elements`;
+    xi : (T, 3) body velocities (the solution); link_length : float or (N+1,); eps_rel : the final
     relative smoothing speed.
 
     Returns
     -------
     H : (T, 3, 3).
     """
-    c, t, uc, da, W = link_elements(theta, dtheta, link_length=link_length, masses=masses, gravity=gravity)
     H = np.empty((c.shape[0], 3, 3))
-    _hessians_all(c, t, uc, da, W, link_lengths(link_length, c.shape[1]),
+    _hessians_all(c, t, uc, dalpha, load, link_lengths(link_length, c.shape[1]),
                   np.ascontiguousarray(xi, dtype=np.float64), float(eps_rel), H)
     return H
 

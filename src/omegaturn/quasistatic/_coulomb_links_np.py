@@ -62,16 +62,21 @@ def _frame(el, xi, eps):
     return ax, ay, b, x, beta, X2, closed
 
 
-def dissipation(el, xi, eps):
-    """Smoothed total dissipation at xi (P, 3) for smoothing speeds eps (P,): (P,)."""
-    c, t, uc, da, W, L = el
-    ax, ay, b, x, beta, X2, closed = _frame(el, xi, eps)
+def _link_ends(b, beta, X2, closed, L):
+    """The closed form's end values: ``b`` (1 on the Gauss branch, where it is not used), ``b L``,
+    ``y`` and ``r = sqrt(X^2 + y^2)`` at both ends of each link."""
     bs = np.where(closed, b, 1.0)
     bL = bs * L
     y0 = beta - 0.5 * bL
     y1 = beta + 0.5 * bL
-    r0 = np.sqrt(X2 + y0 * y0)
-    r1 = np.sqrt(X2 + y1 * y1)
+    return bs, bL, y0, y1, np.sqrt(X2 + y0 * y0), np.sqrt(X2 + y1 * y1)
+
+
+def dissipation(el, xi, eps):
+    """Smoothed total dissipation at xi (P, 3) for smoothing speeds eps (P,): (P,)."""
+    c, t, uc, da, W, L = el
+    ax, ay, b, x, beta, X2, closed = _frame(el, xi, eps)
+    bs, bL, y0, y1, r0, r1 = _link_ends(b, beta, X2, closed, L)
     Dc = (0.5 * W) * (y1 * r1 - y0 * r0 + X2 * _dasinh(y0, r0, y1, r1, X2)) / bL
     s = 0.5 * L[..., None] * _XG  # (NL, Q)
     tx, ty = t[..., 0, None], t[..., 1, None]
@@ -125,12 +130,7 @@ def link_terms(el, xi, eps):
     e2 = (eps * eps)[:, None]
     wl = W / L
     with np.errstate(divide="ignore", invalid="ignore"):
-        bs = np.where(closed, b, 1.0)
-        bL = bs * L
-        y0 = beta - 0.5 * bL
-        y1 = beta + 0.5 * bL
-        r0 = np.sqrt(X2 + y0 * y0)
-        r1 = np.sqrt(X2 + y1 * y1)
+        bs, bL, y0, y1, r0, r1 = _link_ends(b, beta, X2, closed, L)
         dA = _dasinh(y0, r0, y1, r1, X2)
         dr = r1 - r0
         irr = 1.0 / (r0 * r1)
@@ -187,6 +187,14 @@ def _solve_sym3(H, rhs):
     return np.linalg.solve(H + guard[:, None, None] * np.eye(3), rhs[..., None])[..., 0]
 
 
+def _newton_direction(el, live, g, H):
+    """The live problems' indices, their elements, Newton steps ``-H^-1 g`` and slopes ``g . step``."""
+    idx = np.flatnonzero(live)
+    sub = tuple(a[idx] for a in el[:5]) + (el[5],)
+    step = _solve_sym3(H[idx], -g[idx])
+    return idx, sub, step, np.einsum("pi,pi->p", g[idx], step)
+
+
 def _newton(el, xi, eps, rtol, iters, length):
     """Newton + Armijo (as ``_coulomb_links._newton``) on every problem at once; xi updated in place.
 
@@ -198,10 +206,7 @@ def _newton(el, xi, eps, rtol, iters, length):
     for _ in range(iters):
         if not live.any():
             break
-        idx = np.flatnonzero(live)
-        sub = tuple(a[idx] for a in el[:5]) + (el[5],)
-        step = _solve_sym3(H[idx], -g[idx])
-        slope = np.einsum("pi,pi->p", g[idx], step)
+        idx, sub, step, slope = _newton_direction(el, live, g, H)
         descent = slope < 0.0
         alpha = np.ones(idx.size)
         ok = np.zeros(idx.size, bool)
@@ -233,10 +238,7 @@ def _polish(el, xi, eps, length, terms):
     for _ in range(POLISH):
         if not live.any():
             break
-        idx = np.flatnonzero(live)
-        sub = tuple(a[idx] for a in el[:5]) + (el[5],)
-        step = _solve_sym3(H[idx], -g[idx])
-        slope = np.einsum("pi,pi->p", g[idx], step)
+        idx, sub, step, slope = _newton_direction(el, live, g, H)
         new = xi[idx] + step
         Dn, gn, Hn, fn = link_terms(sub, new, eps[idx])
         rn = _rel(gn, fn, length[idx])

@@ -112,9 +112,9 @@ def rotation_gradient(theta, dtheta, theta_jac, dtheta_jac, robot: Robot, solver
     fw = power_of_two_inverse(robot.masses.sum() * GRAVITY)
     L = robot.link_length_m * fl
     masses = robot.masses * fw
-    xi, res = _coulomb_links.cycle_coulomb_exact(
-        theta, dtheta, link_length=L, masses=masses, gravity=GRAVITY, support=None,
-        stages=solver.eps_stages, tol=solver.tol, max_iter=solver.max_iter, polish=POLISH_FAST_PATH)
+    elements = _coulomb_links.link_elements(theta, dtheta, link_length=L, masses=masses, gravity=GRAVITY)
+    xi, res = _coulomb_links.solve_links(*elements, link_length=L, stages=solver.eps_stages, tol=solver.tol,
+                                         max_iter=solver.max_iter, polish=POLISH_FAST_PATH)
     h = 2 * np.pi / T
     rot = float(xi[:, 2].sum() * h)
     converged = bool(np.all(res <= solver.tol))
@@ -122,7 +122,7 @@ def rotation_gradient(theta, dtheta, theta_jac, dtheta_jac, robot: Robot, solver
     dg, _ = direction_derivatives(theta, dtheta, theta_jac, dtheta_jac, link_length=L, masses=masses,
                                   gravity=GRAVITY, xi=xi, eps_rel=solver.eps_stages[-1],
                                   step=COMPLEX_STEP)  # (P, T, 3)
-    H = _coulomb_links.hessians(theta, dtheta, xi, link_length=L, masses=masses, gravity=GRAVITY,
+    H = _coulomb_links.hessians(*elements, xi, link_length=L,
                                 eps_rel=solver.eps_stages[-1])  # (T, 3, 3): d g / d xi, closed form
     still = np.all(xi == 0.0, -1)  # the kernel's steps without shape change: xi = 0, no derivative
     H[still] = np.eye(3)
