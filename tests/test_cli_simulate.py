@@ -196,3 +196,32 @@ def test_building_the_parser_imports_nothing_heavy():
              "omegaturn.studies", "omegaturn.sim", "omegaturn.geometry", "omegaturn.design", "omegaturn.report")
     assert [m for m in new if m.split(".")[0] in heavy or m.startswith(heavy)] == []
     assert "omegaturn.commands.simulate" in new  # the check saw the command modules load
+
+
+BUILTIN_TYPES = (None, str, int, float)
+
+
+def test_every_typed_flag_names_what_it_expects_on_bad_input(capsys):
+    """Every flag with a parsing ``type`` of its own, on values it cannot read, fails with a message
+    of its own: never argparse's ``invalid <function> value``, which drops the reason (a ``type``
+    raising InputError, as ``plan --start 1,2`` and ``--env rockpile`` did)."""
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    checked = 0
+    for name, p in sub.choices.items():
+        for a in p._actions:
+            if a.type in BUILTIN_TYPES or not callable(a.type):
+                continue
+            for bad in ("", "x", "1,2,3,4,5,6,7,8,9,10", "nan", "-1e400", ":"):
+                try:
+                    p._get_value(a, bad)
+                except argparse.ArgumentError as e:
+                    msg = str(e)
+                except SystemExit as e:
+                    assert e.code == 2
+                    msg = capsys.readouterr().err
+                    assert msg.startswith("omegaturn: error: ") and msg.count("\n") == 1, msg
+                else:
+                    continue
+                checked += 1
+                assert "invalid" not in msg or " value: " not in msg, (name, a.option_strings, bad, msg)
+    assert checked > 100  # the sweep reached the typed flags of every command

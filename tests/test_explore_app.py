@@ -1,9 +1,14 @@
 """The Panel layer without a browser: widgets come from the registry, a slider release reaches the
 state, errors become a line in the page. (The browser tests drive the same page for real.)"""
 
+import importlib.util
+
 import pytest
 
-pn = pytest.importorskip("panel")
+# The extra is checked without importing it: panel takes ~1.4 s to import, and every test worker
+# collects this module; the app imports it on first use.
+if importlib.util.find_spec("panel") is None:
+    pytest.skip("needs the optional explore extra (panel)", allow_module_level=True)
 
 from omegaturn.explore.app import ExplorerApp  # noqa: E402
 from omegaturn.explore.state import ExplorerInputs, format_turning  # noqa: E402
@@ -128,6 +133,7 @@ def test_panel_still_debounces_by_this_attribute():
     assert isinstance(Syncable._debounce, int) and Syncable._debounce > 0
     assert "self._debounce" in inspect.getsource(Syncable._server_change)
     float_slider, int_slider = _slider_classes()
+    import panel as pn
     assert issubclass(float_slider, pn.widgets.FloatSlider) and issubclass(int_slider, pn.widgets.IntSlider)
     assert float_slider._debounce == 0 and int_slider._debounce == 0
     app = ExplorerApp()

@@ -122,6 +122,11 @@ def test_bus_error_disables_torque(what):
         # the replies are lost but the broadcast torque-off sync write lands on every servo
         _torque_off_last(emu, IDS)
         assert r.torque_off_unconfirmed == IDS
+        # the bus is dead: after 3 servos in a row confirmed nothing, the rest are not tried (each
+        # try waits out the SDK's packet timeout); the single-servo torque writes after the failure
+        # went to IDs 1-3 only, one try each (retries=1 on a comm error)
+        tried = [i for t, i, a, d in emu.write_log if a == XL.table.torque_enable and d == bytes([0])]
+        assert tried == [1, 2, 3], tried
 
 
 @pytest.mark.parametrize("what", ["gait", "schedule"])

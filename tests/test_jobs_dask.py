@@ -2,6 +2,7 @@
 worker, failures named, Ctrl-C cancels, one-line errors for an unreachable scheduler or a missing
 extra. One LocalCluster of 2 single-threaded worker processes serves the module."""
 
+import importlib.util
 import os
 import signal
 import sys
@@ -12,7 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("distributed")
+# checked without importing it (every test worker collects this module; omegaturn.cluster imports
+# distributed on first use)
+if importlib.util.find_spec("distributed") is None:
+    pytest.skip("needs the optional dask extra (distributed)", allow_module_level=True)
 
 from omegaturn.cli import main
 from omegaturn.cluster import JobError, SchedulerError, connect, run_jobs, using

@@ -49,6 +49,17 @@ class _Parser(argparse.ArgumentParser):
         sys.stderr.write(f"omegaturn: error: {message}\n")
         raise SystemExit(EXIT_INPUT)
 
+    def _get_value(self, action, arg_string):
+        # argparse turns a ValueError from a ``type`` into "invalid <function name> value", which
+        # drops the message; an InputError already names the flag and what is allowed: keep it
+        try:
+            return super()._get_value(action, arg_string)
+        except argparse.ArgumentError as e:
+            cause = e.__context__
+            if isinstance(cause, InputError):
+                self.error(str(cause))
+            raise
+
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``omegaturn`` argument parser, one subcommand per module of ``omegaturn.commands``.

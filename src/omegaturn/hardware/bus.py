@@ -204,18 +204,23 @@ class DynamixelBus:
         for i in self.ids:
             self.write_byte(i, self.model.table.torque_enable, 1 if on else 0)
 
-    def torque_off_all(self, *, retries: int = 3) -> list[int]:
+    def torque_off_all(self, *, retries: int = 3, give_up_after: int = 3) -> list[int]:
         """Disable torque on every servo however the bus is doing; returns the IDs not confirmed.
 
         First a GroupSyncWrite of Torque Enable = 0 (lands even if the servos' replies are lost) and
         one of Bus Watchdog(98) = 0 (clears it), then a confirmed Torque Enable write per servo,
-        ``retries`` tries each. Safe to call
+        ``retries`` tries each. When ``give_up_after`` servos in a row confirmed nothing, the bus
+        is taken as dead and the remaining servos are listed unconfirmed without waiting for their
+        timeouts (each costs the SDK's packet timeout, ~0.15 s at 100 ms latency: 16 servos on a
+        dead bus took 2.5 s; the broadcast torque-off has gone out either way). Safe to call
         after an interrupted SDK call (it clears the port's busy flag and input buffer).
 
         Parameters
         ----------
         retries : int
             Tries of the confirmed write per servo.
+        give_up_after : int
+            Consecutive unconfirmed servos after which the rest are not tried.
         """
         if not self.is_open:
             return list(self.ids)
@@ -229,8 +234,11 @@ class DynamixelBus:
                 gw.txPacket()
         except Exception:
             pass
-        missing = []
+        missing, silent = [], 0
         for i in self.ids:
+            if silent >= give_up_after:
+                missing.append(i)
+                continue
             for _ in range(retries):
                 self.port.is_using = False
                 try:
@@ -238,7 +246,9 @@ class DynamixelBus:
                 except Exception:
                     continue
                 if result == self.sdk.COMM_SUCCESS:
+                    silent = 0
                     break
             else:
                 missing.append(i)
+                silent += 1
         return missing
