@@ -24,6 +24,9 @@ Prints, in one run (quasi-static predictions on hard ground, default 8-joint rob
    serpenoid that fits the channel agrees with MuJoCo). Closed loop stops at the goal, at 2.5 times
    the plan's cycles, or when it makes no progress (``run_closed_loop``'s rule);
    ``--mujoco-forward default`` runs flat ground with the quasi-static default forward gait instead.
+   The rock pile case plans on flat ground (the quasi-static model has no terrain) with the forward
+   gait for MuJoCo execution and runs the plans on a rock pile poured over start and goal (each
+   trial its own pile, ``omegaturn plan --env rockpile``); its goals have no heading.
 
 Primitives are built once per set and cached in ``.cache/omegaturn`` (first run: minutes).
 """
@@ -156,6 +159,8 @@ def main():
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--mujoco", type=int, default=0, metavar="N", help="MuJoCo trials per cell (0: none)")
     ap.add_argument("--mujoco-goal-bl", type=float, default=1.0)
+    ap.add_argument("--mujoco-cases", default="channel,flat,rockpile",
+                    help="MuJoCo cases to run (comma-separated: channel, flat, rockpile)")
     ap.add_argument("--mujoco-forward", choices=("mujoco", "default"), default="mujoco",
                     help="forward gait of the flat MuJoCo runs: the one for MuJoCo execution (k 0.75, A 50 deg) "
                          "or the quasi-static default (k 1.25, A 80 deg), to see the no-progress stop at work")
@@ -187,8 +192,11 @@ def main():
                                 channel_pairs(args.mujoco, args.seed, rec, g), 0.05),
               "flat, goal heading": (primitive_sets(False, mujoco=args.mujoco_forward == "mujoco")[0], Scene.flat(),
                                      {"kind": "flat"},
-                                     cell_pairs(1.0, args.mujoco, args.seed, g, heading=True), 0.1)}
-        mujoco_table(mj, args.mujoco, g)
+                                     cell_pairs(1.0, args.mujoco, args.seed, g, heading=True), 0.1),
+              "rock pile, goal position": (primitive_sets(False, mujoco=True)[0], Scene.flat(), {"kind": "rockpile"},
+                                           cell_pairs(1.0, args.mujoco, args.seed, g), 0.1)}
+        keys = dict(zip(("channel", "flat", "rockpile"), mj))
+        mujoco_table({keys[k.strip()]: mj[keys[k.strip()]] for k in args.mujoco_cases.split(",")}, args.mujoco, g)
     print(f"load average at end: {os.getloadavg()[0]:.1f}")
 
 

@@ -117,6 +117,12 @@ def test_cli_plan_and_bad_start(tmp_path, capsys):
     assert d["plan"]["verified"]["max_difference_from_plan"] < 1e-9
     capsys.readouterr()
     out.unlink()
+    # a rock pile is planned as flat ground (the quasi-static model has no terrain), and says so
+    assert main(base + ["--start", "0,0,0", "--goal", "0.4,0.2", "--env", "rockpile"]) == 0
+    assert "planned as on flat ground" in capsys.readouterr().out
+    d_rock = json.loads(out.read_text())
+    assert d_rock["plan"]["env"]["kind"] == "rockpile" and d_rock["plan"]["cycles"] == d["plan"]["cycles"]
+    out.unlink()
     assert main(base + ["--start", "0.5,0.2887,0", "--goal", "3,0", "--env", "pegboard:0.4"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "overlaps a peg" in err

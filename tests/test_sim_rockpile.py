@@ -20,7 +20,8 @@ SMALL = RockPile(extent_bl=0.7, layers=1.0)
 @pytest.mark.parametrize("field, value", [
     ("rock_diameter_bl", 0.0), ("size_spread", 0.95), ("elongation", 0.0), ("flatness", 1.2),
     ("layers", -0.5), ("extent_bl", 0.4), ("rock_friction", 3.0), ("rock_density_kg_m3", 0.0),
-    ("settle_s", -1.0), ("pile_seed", -1), ("pile_seed", 1.5), ("free_rocks", "yes")])
+    ("settle_s", -1.0), ("pile_seed", -1), ("pile_seed", 1.5), ("free_rocks", "yes"), ("start", (0.0, 0.0)),
+    ("start", (0.0, float("nan"), 0.0)), ("start", "0,0,0")])
 def test_parameters_are_validated(field, value):
     with pytest.raises(InputError, match=field):
         RockPile(**{field: value})
@@ -109,3 +110,29 @@ def test_heading_follows_a_link_whose_relative_angle_passes_pi():
     share = robot.masses[-1] / robot.masses.sum()
     assert h[-1] - h[0] == pytest.approx(2 * np.pi * share, abs=1e-9)
     assert np.abs(np.diff(h)).max() < 2 * (2 * np.pi / (K - 1)) * share  # one step of the turn
+
+
+def test_planner_start_on_a_pile_poured_over_start_and_goal():
+    """``plan --env rockpile``: the pile covers start and goal (0.6 BL past the farther, never less
+    than the default 1.1 BL), and the robot starts at the planner's pose, dropped from 1 cm above
+    the highest rock within 0.6 BL of it (module centres half a module above it), whatever the
+    trial's seed draws."""
+    from dataclasses import replace
+
+    from omegaturn.planning.execute import mujoco_environment
+    from omegaturn.sim import ModelParams
+    from omegaturn.sim.rockpile import _highest_under
+    g, robot = study_gaits()["omega"]
+    bl = robot.body_length_m
+    start, goal = (0.3 * bl, -0.2 * bl, 2.0), (0.9 * bl, 0.1 * bl, None)
+    env = mujoco_environment({"kind": "rockpile"}, start, robot, goal)
+    assert env.extent_bl == pytest.approx(np.hypot(0.9, 0.1) + 0.6) and env.start == start
+    env = mujoco_environment({"kind": "rockpile"}, start, robot, (0.4 * bl, 0.0, None))
+    assert env.extent_bl == 1.1  # never below the default pile (and a default-sized pour here)
+    env = replace(env, pile_seed=7)  # the pile is then pour_pile(env, bl, 7) for every trial seed
+    pile = pour_pile(env, bl, 7)
+    z = _highest_under(pile, start[:2], 0.6 * bl) + ModelParams().module_height_m / 2 + 0.01
+    assert z > ModelParams().module_height_m  # on rock, not on the ground
+    for seed in (1, 2):
+        lay = build_scene(g, robot, env, seed=seed).layout
+        assert (lay.start_xy, lay.start_heading, lay.start_z) == ((start[0], start[1]), start[2], z)

@@ -23,11 +23,11 @@ def _pose(flag, need_heading):
 
 def _env(text):
     from .._validate import InputError
-    if text == "flat":
-        return ("flat", None)
+    if text in ("flat", "rockpile"):
+        return (text, None)
     if text.startswith("pegboard:"):
         return ("pegboard", real_arg("--env pegboard spacing_bl", 0.05, 10.0)(text.split(":", 1)[1]))
-    raise InputError(f"--env: {text[:40]!r} is not flat or pegboard:SPACING_BL (e.g. pegboard:0.8)")
+    raise InputError(f"--env: {text[:40]!r} is not flat, rockpile or pegboard:SPACING_BL (e.g. pegboard:0.8)")
 
 
 def register(sub):
@@ -43,7 +43,9 @@ def register(sub):
     p.add_argument("--goal", type=_pose("--goal", False), required=True, metavar="X,Y[,HEADING_DEG]",
                    help="goal position (and heading, if given)")
     p.add_argument("--env", type=_env, default=("flat", None), metavar="ENV",
-                   help="flat (default) or pegboard:SPACING_BL (the hexagonal peg board of omegaturn mujoco)")
+                   help="flat (default), pegboard:SPACING_BL (the hexagonal peg board of omegaturn mujoco) or "
+                        "rockpile (planned as flat ground: the quasi-static model has no terrain; the rocks are in "
+                        "the --mujoco run, a pile poured over start and goal)")
     p.add_argument("--peg-diameter-m", type=real_arg("--peg-diameter-m", 0.0, 1.0, lo_open=True), default=0.025,
                    metavar="M", help="peg diameter (default 0.025)")
     p.add_argument("--goal-tol-bl", type=real_arg("--goal-tol-bl", 0.0, 100.0, lo_open=True), default=0.25,
@@ -143,7 +145,10 @@ def run(args) -> int:
     robot = robot_spec_from_args(args, robot) if turn_gait is not None else (robot_spec_from_args(args) or robot)
     L = robot.body_length_m
     kind, spacing = args.env
-    scene = (Scene.flat() if kind == "flat" else
+    if kind == "rockpile":
+        print("rock pile: planned as on flat ground (the quasi-static model has no terrain); the rocks are only "
+              "in the MuJoCo run" + ("" if args.mujoco else " (--mujoco)"))
+    scene = (Scene.flat() if kind in ("flat", "rockpile") else
              Scene.pegboard(robot, spacing, peg_diameter_m=args.peg_diameter_m,
                             extent_bl=max(6.0, 1.5 + max(abs(v) for v in args.start[:2] + args.goal[:2]))))
     medium, solver = parse_medium(args.medium), solver_settings(args)

@@ -348,9 +348,11 @@ class MujocoExecutor:
 
 
 def mujoco_environment(env: dict, start, robot: Robot, goal=None) -> Environment:
-    """The MuJoCo scene of a planner environment (``{"kind": "flat"}`` or ``{"kind": "pegboard",
-    "spacing_bl": S, "peg_diameter_m": D}``), pegs out to 1.5 body lengths past start and goal,
-    the robot at ``start``.
+    """The MuJoCo scene of a planner environment (``{"kind": "flat"}``, ``{"kind": "pegboard",
+    "spacing_bl": S, "peg_diameter_m": D}`` or ``{"kind": "rockpile"}``), pegs out to 1.5 body
+    lengths past start and goal, or a rock pile (:class:`~omegaturn.sim.RockPile`, default rocks)
+    poured out to 0.6 body lengths past them (a pile at least as wide as the default one, 1.1 BL;
+    each trial pours its own from its seed), the robot at ``start``.
 
     Parameters
     ----------
@@ -359,10 +361,13 @@ def mujoco_environment(env: dict, start, robot: Robot, goal=None) -> Environment
     robot : Robot
     goal : (x, y, ...) or None
     """
-    from ..sim import FlatGround, PegBoard
+    from ..sim import FlatGround, PegBoard, RockPile
     if env["kind"] == "flat":
         return StartAt(FlatGround(), tuple(start))
     far = max(math.hypot(*start[:2]), 0.0 if goal is None else math.hypot(goal[0], goal[1]))
+    if env["kind"] == "rockpile":
+        return RockPile(extent_bl=min(20.0, max(1.1, far / robot.body_length_m + 0.6)),
+                        start=tuple(map(float, start)))
     return StartAt(PegBoard(spacing_bl=env["spacing_bl"], peg_diameter_m=env.get("peg_diameter_m", 0.025),
                             extent_bl=min(20.0, far / robot.body_length_m + 1.5)), tuple(start))
 

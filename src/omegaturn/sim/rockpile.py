@@ -251,6 +251,11 @@ class RockPile(Environment):
         trial pours its own pile from its seed. In [0, 2**63).
     settle_s : float
         Rest of the robot on the pile before the gait starts (s), in [0, 60].
+    start : tuple of float or None
+        ``(x, y, heading)`` of the robot's start (m, m, rad; the pile's centre is the origin), dropped
+        from just above the highest rock within 0.6 BL of it (the planner's start, ``omegaturn plan
+        --env rockpile``); None: a random heading and a point within a quarter rock diameter of the
+        centre, drawn from the trial's seed.
     """
 
     rock_diameter_bl: float = 0.3
@@ -264,6 +269,7 @@ class RockPile(Environment):
     free_rocks: bool = False
     pile_seed: int | None = None
     settle_s: float = 1.5
+    start: tuple | None = None
 
     DOC = "rocks (~0.3 BL) poured onto a bed of rock under gravity; robot dropped on top"
 
@@ -283,6 +289,11 @@ class RockPile(Environment):
             raise InputError(f"free_rocks: expected true or false, got {show(self.free_rocks)}")
         if self.pile_seed is not None:
             object.__setattr__(self, "pile_seed", check_int("pile_seed", self.pile_seed, 0, 2 ** 63 - 1))
+        if self.start is not None:
+            if not isinstance(self.start, (tuple, list)) or len(self.start) != 3:
+                raise InputError(f"start: expected (x, y, heading) in m, m, rad, got {show(self.start)}")
+            object.__setattr__(self, "start", tuple(check_real(f"start[{i}]", v, -1e3, 1e3)
+                                                    for i, v in enumerate(self.start)))
 
     def build(self, spec, robot, theta0, rng, model):
         pile_seed = int(rng.integers(2 ** 63)) if self.pile_seed is None else self.pile_seed
@@ -291,8 +302,11 @@ class RockPile(Environment):
         obstacles = _add_rocks(spec, pile, self, model)
         bl = robot.body_length_m
         D = self.rock_diameter_bl * bl
-        h = float(rng.uniform(0, 2 * math.pi))
-        xy = rng.uniform(-0.25, 0.25, 2) * D
+        if self.start is None:
+            h = float(rng.uniform(0, 2 * math.pi))
+            xy = rng.uniform(-0.25, 0.25, 2) * D
+        else:
+            xy, h = np.array(self.start[:2]), float(self.start[2])
         z = _highest_under(pile, xy, 0.6 * bl) + model.module_height_m / 2 + 0.01
         return Layout(obstacles=tuple(obstacles), start_xy=(float(xy[0]), float(xy[1])), start_heading=h,
                       start_z=z, settle_s=self.settle_s)
