@@ -44,11 +44,6 @@ class BodyElements:
     mean_angle: np.ndarray
 
 
-def _rot(a):
-    c, s = np.cos(a), np.sin(a)
-    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
-
-
 def body_elements(theta, dtheta, robot: Robot, *, n_quad: int, support=None, frame: str = "mean",
                   gravity: float = GRAVITY, kin=None) -> BodyElements:
     """Quadrature points, their shape velocities, tangents and loads in the chosen body frame.
@@ -89,10 +84,14 @@ def body_elements(theta, dtheta, robot: Robot, *, n_quad: int, support=None, fra
         com, mang, _, _ = mean_frame(kin, robot)
         return BodyElements(p, u, tt, w, zeros, np.zeros(zeros.shape + (2,)), mang)
     com, ang, dcom, dang = mean_frame(kin, robot)
-    Rt = np.swapaxes(_rot(ang), -1, -2)[..., None, :, :]  # R(-ang)
-    q = np.einsum("...ij,...j->...i", Rt, p - com[..., None, :])
+    c, sn = np.cos(ang)[..., None], np.sin(ang)[..., None]
+
+    def rot_back(v):  # R(-ang) v, written out: numpy's broadcast einsum was 26 s of a 147 s study
+        return np.stack([c * v[..., 0] + sn * v[..., 1], -sn * v[..., 0] + c * v[..., 1]], -1)
+
+    q = rot_back(p - com[..., None, :])
     # d/dtau [R(-a)(p - c)] = R(-a)(u - dc) - da J q,  J = [[0,-1],[1,0]]
-    uq = np.einsum("...ij,...j->...i", Rt, u - dcom[..., None, :])
+    uq = rot_back(u - dcom[..., None, :])
     uq = uq - dang[..., None, None] * np.stack([-q[..., 1], q[..., 0]], -1)
-    tq = np.einsum("...ij,...j->...i", Rt, tt)
+    tq = rot_back(tt)
     return BodyElements(q, uq, tq, w, ang, com, np.zeros_like(ang))
