@@ -8,13 +8,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
+
 import numpy as np
 
 from .._validate import InputError, check_choice, check_real, show
 from ..gaits.base import Gait
 from ..gaits.frequency import FrequencyTurn
 from ..gaits.serpenoid import Serpenoid
-from ..gaits.two_wave import Geometric, TwoWave, forward_amplitude, omega_amplitude, wave_phases
+from ..gaits.two_wave import Geometric, TwoWave, forward_amplitude, joint_phases, omega_amplitude
 
 __all__ = ["AdmittanceSettings", "AmplitudeDynamics", "WaveBasis", "wave_basis",
            "nominal_gait", "AdmittanceController", "PAPER_GAINS"]
@@ -189,7 +191,7 @@ class WaveBasis:
     gait: Gait
     names: tuple[str, ...]
 
-    @property
+    @cached_property
     def parameters(self) -> np.ndarray:
         g = self.gait
         if isinstance(g, (TwoWave, Geometric)):
@@ -197,6 +199,15 @@ class WaveBasis:
         if isinstance(g, FrequencyTurn):
             return np.array([g.A_h])
         return np.array([g.A])
+
+    @cached_property
+    def _spatial(self) -> tuple:
+        """The spatial phases of the sine terms, computed once (the controller asks every tick)."""
+        g = self.gait
+        if isinstance(g, (TwoWave, Geometric)):
+            return joint_phases(g.n_joints, g.k_f), joint_phases(g.n_joints, g.k_o)
+        k = g.k_h if isinstance(g, FrequencyTurn) else g.k  # the frequency turn's horizontal wave
+        return (2 * np.pi * k * g.joint_index / g.n_joints,)
 
     def profiles(self, tau: float) -> np.ndarray:
         g = self.gait
@@ -207,12 +218,10 @@ class WaveBasis:
         return np.ones(1)
 
     def sines(self, tau: float) -> np.ndarray:
-        g, i = self.gait, self.gait.joint_index
-        N = g.n_joints
-        if isinstance(g, (TwoWave, Geometric)):
-            return np.sin(np.stack(wave_phases(tau + g.psi, tau, n_joints=N, k_f=g.k_f, k_o=g.k_o)))
-        k = g.k_h if isinstance(g, FrequencyTurn) else g.k  # the frequency turn's horizontal wave
-        return np.sin(tau + 2 * np.pi * k * i / N)[None, :]
+        g, sp = self.gait, self._spatial
+        if isinstance(g, (TwoWave, Geometric)):  # eq. (1)'s arguments, as wave_phases writes them
+            return np.sin(np.stack([(tau + g.psi) + sp[0], tau + sp[1]]))
+        return np.sin(tau + sp[0])[None, :]
 
     def amplitudes(self, tau: float) -> np.ndarray:
         """Nominal wave amplitudes (n_waves,) rad of eq. (1) at phase ``tau``.
@@ -224,13 +233,13 @@ class WaveBasis:
         """
         return self.parameters * self.profiles(tau)
 
-    @property
+    @cached_property
     def offset(self) -> np.ndarray:
         g = self.gait
         kappa = getattr(g, "kappa", 0.0) if isinstance(g, Serpenoid) else 0.0
         return np.full(g.n_joints, float(kappa))
 
-    def angles(self, tau: float, amplitudes) -> np.ndarray:
+    def angles(self, tau: float, amplitudes, sines=None) -> np.ndarray:
         """Joint angles (N,) rad for the given wave amplitudes (n_waves,) at phase ``tau``.
 
         Parameters
@@ -239,8 +248,11 @@ class WaveBasis:
             Gait phase (rad).
         amplitudes : array_like
             Wave amplitudes, shape (n_waves,) (rad).
+        sines : ndarray or None
+            :meth:`sines` at ``tau`` when the caller has them (None: computed here).
         """
-        return np.asarray(amplitudes, dtype=float) @ self.sines(tau) + self.offset
+        S = self.sines(tau) if sines is None else sines
+        return np.asarray(amplitudes, dtype=float) @ S + self.offset
 
 
 def _check_gait(gait):
@@ -380,18 +392,20 @@ class AdmittanceController:
         self.deviation = np.zeros(len(self.basis.names))
         self.amplitudes = self.basis.amplitudes(0.0)
 
-    def jacobian(self, tau: float) -> np.ndarray:
+    def jacobian(self, tau: float, sines=None, profiles=None) -> np.ndarray:
         """J (n_waves, N) at phase ``tau``: the sine terms, times the profiles for ``"parameters"``.
 
         Parameters
         ----------
         tau : float
             Gait phase (rad).
+        sines, profiles : ndarray or None
+            The basis's sines and profiles at ``tau`` when the caller has them (None: computed).
         """
-        sines = self.basis.sines(tau)
+        sines = self.basis.sines(tau) if sines is None else sines
         if self.settings.jacobian == "sines":
             return sines
-        return self.basis.profiles(tau)[:, None] * sines
+        return (self.basis.profiles(tau) if profiles is None else profiles)[:, None] * sines
 
     def phase(self, t: float) -> float:
         return 2 * math.pi * t / self.period_s
@@ -437,6 +451,7 @@ class AdmittanceController:
         """
         s = self.settings
         tau = self.phase(t)
+        S, g = self.basis.sines(tau), self.basis.profiles(tau)  # once per tick
         dt = 0.0 if self._t_prev is None else t - self._t_prev
         if dt < 0:
             raise InputError(f"t: time went backwards ({t:g} s after {self._t_prev:g} s)")
@@ -450,7 +465,7 @@ class AdmittanceController:
                 self._tau_filt = raw
             f = self._tau_filt
             self.tau_ext = np.sign(f) * np.maximum(np.abs(f) - s.deadband_nm, 0.0)
-            self.force = self.jacobian(tau) @ (self.tau_ext / s.torque_unit_nm)  # J tau_ext, eq. (6)
+            self.force = self.jacobian(tau, S, g) @ (self.tau_ext / s.torque_unit_nm)  # J tau_ext, eq. (6)
             dev = self.dynamics.step(dt, self.force)
             lim = s.max_deviation_deg * _DEG
             if np.any(np.abs(dev) > lim):
@@ -458,10 +473,9 @@ class AdmittanceController:
                 self.dynamics.v = np.where(np.abs(dev) > lim, 0.0, self.dynamics.v)
             self.deviation = self.dynamics.x.copy()
         # One code path for both modes: open loop is the deviation held at zero.
-        g = self.basis.profiles(tau)
         if s.jacobian == "sines":
             self.amplitudes = self.basis.parameters * g + self.deviation
         else:
             self.amplitudes = (self.basis.parameters + self.deviation) * g
-        theta = self.basis.angles(tau, self.amplitudes)
+        theta = self.basis.angles(tau, self.amplitudes, S)
         return np.clip(theta, -self.theta_max, self.theta_max)
