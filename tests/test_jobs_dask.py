@@ -95,7 +95,8 @@ def test_results_and_progress_identical_to_the_pool(cluster):
 
 def test_quasistatic_tasks_identical_to_the_pool(cluster, tmp_path):
     from omegaturn.studies.tasks import TurnTask, run_tasks
-    tasks = [TurnTask(family="offset", quick=True, k_f=1.0), TurnTask(family="offset", quick=True, k_f=1.0)]
+    # a 4-joint robot: the same code path as the studies' 8 joints, a sixth of the optimizer's time
+    tasks = [TurnTask(family="offset", quick=True, k_f=1.0, n_joints=4)] * 2
 
     def strip(rows):  # the seconds each task took differ between runs; nothing else may
         return [{k: v for k, v in r.items() if k != "seconds"} for r in rows]

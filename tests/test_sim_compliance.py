@@ -10,7 +10,8 @@ mujoco = pytest.importorskip("mujoco")
 
 from omegaturn.cli import main  # noqa: E402
 from omegaturn.control import AdmittanceSettings  # noqa: E402
-from omegaturn.sim import PegBoard, SimSettings, flat_baseline, run_trial  # noqa: E402
+from omegaturn.actuators import servo_class  # noqa: E402
+from omegaturn.sim import PegBoard, ServoParams, SimSettings, flat_baseline, run_trial  # noqa: E402
 from omegaturn.studies import compliance as study  # noqa: E402
 
 OMEGA, ROBOT = study.study_gaits()["omega"]
@@ -50,6 +51,10 @@ def test_study_rows_ratios_and_cache(tmp_path, monkeypatch):
     r1 = study.compliance_study(**kw)
     ids = [r["id"] for r in r1["paper_rows"]]
     assert ids == ["compliant/pegboard/gain", "rock_pile/omega", "hard_ground/omega"]
+    # every row names the servo class of its trials (issue 15), here the package default
+    assert all(r["model"].endswith("servo class: package default (AX-12A-like: kp 15 N m/rad, 1.5 N m)")
+               for r in r1["paper_rows"])
+    assert study.servo_label(ServoParams.from_class("xm430")) == servo_class("xm430").name
     o, c = r1["pegboard"]
     assert (o["mode"], c["mode"]) == ("open-loop", "compliant")
     assert r1["ratios"][0]["ratio_compliant_to_open_loop"] == pytest.approx(

@@ -110,6 +110,23 @@ def _summary(metrics: list[dict]) -> dict:
 MODEL = "MuJoCo physics engine (sim/), position servos, Coulomb contacts"
 
 
+def servo_label(servo) -> str:
+    """How a report row names the servo class of its trials (issue 15: the class in the row).
+
+    Parameters
+    ----------
+    servo : omegaturn.sim.ServoParams
+        The yaw servos of the trials.
+    """
+    from ..actuators import SERVO_CLASSES
+    if servo.servo_class == "ax12-like":
+        return (f"package default (AX-12A-like: kp {servo.kp_nm_per_rad:g} N m/rad, "
+                f"{servo.torque_limit_nm:g} N m)")
+    if servo.servo_class in SERVO_CLASSES:
+        return SERVO_CLASSES[servo.servo_class].name
+    return f"{servo.servo_class} (kp {servo.kp_nm_per_rad:g} N m/rad, {servo.torque_limit_nm:g} N m)"
+
+
 def compliance_study(*, spacings_bl=SPACINGS_BL, trials: int = 10, cycles: int = 3, seed: int = 0,
                      workers: int | None = None, quick: bool = False, progress=None, cache=None,
                      rock_trials: int | None = None, control: AdmittanceSettings = AdmittanceSettings(),
@@ -179,7 +196,7 @@ def compliance_study(*, spacings_bl=SPACINGS_BL, trials: int = 10, cycles: int =
               "sim": asdict(settings), "model": model.to_dict(), "gaits": dict(STUDY_GAITS),
               "robot": jobs[0][2].to_dict()}
     return StudyResult(name="compliance", rows=tuple(peg_rows + terr_rows),
-                       paper_rows=tuple(_paper_rows(ratios, mean_ratio, terr_rows)),
+                       paper_rows=tuple(_paper_rows(ratios, mean_ratio, terr_rows, model)),
                        claims=tuple(_claims(ratios, mean_ratio, terr_rows)), config=config,
                        data={"pegboard": peg_rows, "ratios": ratios, "mean_ratio": mean_ratio, "terrain": terr_rows,
                              "timings_s": {"simulation": t_sim, "trials": len(jobs)}})
@@ -265,22 +282,23 @@ def _claims(ratios, mean_ratio, terr_rows) -> list[Claim]:
     ]
 
 
-def _paper_rows(ratios, mean_ratio, terr_rows) -> list[PaperRow]:
+def _paper_rows(ratios, mean_ratio, terr_rows, model) -> list[PaperRow]:
+    row_model = f"{MODEL}; servo class: {servo_label(model.servo)}"
     from ..sim import RockPile
     rock_c = _terrain(terr_rows, "omega", "rock_pile", "compliant")
     hard_c = _terrain(terr_rows, "omega", "hard_ground", "compliant")
     comp = [r["compliant_deg"] for r in ratios]
     comp_mean = None if None in comp else float(np.mean(comp))
     return [
-        paper_result("compliant/pegboard/gain", comp_mean, model=MODEL,
+        paper_result("compliant/pegboard/gain", comp_mean, model=row_model,
                      details={"per_spacing": ratios, "note": "simulated_deg: compliant turning averaged over spacings"},
                      extra={"simulated_ratio": mean_ratio, "paper_ratio": 1.3}),
-        paper_result("rock_pile/omega", rock_c["rotation_deg_per_cycle"], model=MODEL,
+        paper_result("rock_pile/omega", rock_c["rotation_deg_per_cycle"], model=row_model,
                      details={"std_deg": rock_c["rotation_deg_per_cycle_std"], "trials": rock_c["trials"],
                               "stuck_trials": rock_c["stuck_trials"], "mode": "compliant",
                               "environment": RockPile().describe()},
                      extra={"simulated_std_deg": rock_c["rotation_deg_per_cycle_std"]}),
-        paper_result("hard_ground/omega", hard_c["rotation_deg_per_cycle"], model=MODEL,
+        paper_result("hard_ground/omega", hard_c["rotation_deg_per_cycle"], model=row_model,
                      details={"std_deg": hard_c["rotation_deg_per_cycle_std"], "trials": hard_c["trials"],
                               "mode": "compliant",
                               "open_loop_deg": _terrain(terr_rows, "omega", "hard_ground", "open-loop")[

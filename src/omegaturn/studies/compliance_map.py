@@ -33,7 +33,7 @@ from .._jobs import as_cache, run_jobs
 from .._validate import InputError, check_int, check_real, show
 from ..actuators import SERVO_CLASSES
 from ..control import AdmittanceSettings
-from .compliance import MODEL, TRIAL_KIND, _study_job, study_gaits
+from .compliance import MODEL, TRIAL_KIND, _study_job, servo_label, study_gaits
 from .results import StudyResult, paper_result
 
 from .. import sim as _sim  # noqa: F401,E402  (ImportError without the mujoco extra)
@@ -315,7 +315,7 @@ def _paper_rows(data, grid):
     cells = [c for c in spacing["cells"] if c["servo_class"] == cls]
     comp = [c["compliant"]["rotation_deg_per_cycle"] for c in cells]
     ratios = [c["ratio"] for c in cells if c["ratio"] is not None]
-    label = "package default (AX-12A-like: kp 15 N m/rad, 1.5 N m)" if cls == "default" else SERVO_CLASSES[cls].name
+    label = servo_label(_servo(cls))
     return [paper_result("compliant/pegboard/gain", None if None in comp else float(np.mean(comp)),
                          model=f"{MODEL}; servo class: {label}",
                          details={"servo_class": cls, "per_spacing": [
