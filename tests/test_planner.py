@@ -115,7 +115,7 @@ def test_cli_plan_and_bad_start(tmp_path, capsys):
     sched, robot = load_schedule(out)
     d = json.loads(out.read_text())
     assert d["plan"]["verified"]["max_difference_from_plan"] < 1e-9
-    capsys.readouterr()
+    assert "; no pegs\n" in capsys.readouterr().out  # flat ground: no clearance to report (was "inf cm")
     out.unlink()
     # a rock pile is planned as flat ground (the quasi-static model has no terrain), and says so
     assert main(base + ["--start", "0,0,0", "--goal", "0.4,0.2", "--env", "rockpile"]) == 0

@@ -181,8 +181,10 @@ def run(args) -> int:
     if args.animate is not None:
         from ..planning.plots import animate_plan
         animate_plan(plan, res, scene, robot, args.animate)
+    clear = (f"min peg clearance {plan.min_clearance_m * 100:.1f} cm" if math.isfinite(plan.min_clearance_m)
+             else "no pegs")
     print(f"plan: {len(plan.primitives)} primitives, {plan.cycles:g} cycles, {plan.expansions} poses expanded "
-          f"in {plan.time_s:.3f} s; min peg clearance {plan.min_clearance_m * 100:.1f} cm")
+          f"in {plan.time_s:.3f} s; {clear}")
     print(f"end pose (simulated): x {end[0] / L:+.3f} BL, y {end[1] / L:+.3f} BL, heading {math.degrees(end[2]):+.1f} deg")
     print(f"wrote {args.output}")
     if args.mujoco is not None:
