@@ -116,6 +116,7 @@ class AmplitudeDynamics:
         self.n = int(n)
         self.mass, self.damping, self.stiffness = float(mass), float(damping), float(stiffness)
         self._cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self._floats: dict[float, tuple] = {}  # the same entries as plain floats (the per-tick step)
         self.reset()
 
     def reset(self):
@@ -133,6 +134,7 @@ class AmplitudeDynamics:
             a[1, 2] = 1.0 / self.mass
             e = expm(a * dt)
             self._cache[key] = (e[:2, :2], e[:2, 2])
+            self._floats[key] = tuple(float(v) for v in (e[0, 0], e[0, 1], e[1, 0], e[1, 1], e[0, 2], e[1, 2]))
         return self._cache[key]
 
     def step(self, dt: float, force) -> np.ndarray:
@@ -147,10 +149,13 @@ class AmplitudeDynamics:
         """
         if dt <= 0:
             return self.x
-        phi, gam = self._discrete(dt)
+        key = round(dt, 12)
+        if key not in self._floats:
+            self._discrete(dt)
+        p00, p01, p10, p11, g0, g1 = self._floats[key]  # the same numbers as phi, gam, as floats
         f = np.asarray(force, dtype=float)
-        x = phi[0, 0] * self.x + phi[0, 1] * self.v + gam[0] * f
-        v = phi[1, 0] * self.x + phi[1, 1] * self.v + gam[1] * f
+        x = p00 * self.x + p01 * self.v + g0 * f
+        v = p10 * self.x + p11 * self.v + g1 * f
         self.x, self.v = x, v
         return self.x
 

@@ -99,8 +99,9 @@ class StabilityMonitor:
         if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
             self.message = f"non-finite state (NaN or inf in qpos/qvel) at t = {t:.2f} s"
             return False
-        far = np.abs(d.xpos[self.body_ids] - self.reference).max(axis=0)  # |dx|, |dy|, |z| (m)
-        if (far > self.limits).any():
+        dev = np.abs(d.xpos[self.body_ids] - self.reference)  # |dx|, |dy|, |z| (m) of each module
+        if (dev > self.limits).any():
+            far = dev.max(axis=0)
             self.message = (f"a module left the scene at t = {t:.2f} s ({far[2]:.3g} m from the ground "
                             f"plane, {max(far[0], far[1]):.3g} m from the start along x or y)")
             return False

@@ -42,6 +42,7 @@ from .environments import Environment, FlatGround, Layout
 from .measure import chain_heading, link_poses, marker_heading, rotation_per_cycle, stuck_cycles, wedged_ticks
 from .model import ModelParams, mujoco_module
 from .scene import OPEN_LOOP, SimSettings, build_scene, resolve_sim
+from ._ticks import Probes, record_contacts
 from .stability import StabilityMonitor, UnstableSimulationError, captured_mujoco_warnings, classify_trial
 
 __all__ = ["TrialResult", "run_trial", "flat_baseline", "expected_turn_sign"]
@@ -276,38 +277,6 @@ def _pitch_commands(gait, tau, n, links=None):
     return p
 
 
-@dataclass
-class _Probes:
-    """Indices into the model that a trial reads and writes every tick."""
-
-    yaw_act: np.ndarray
-    pitch_act: np.ndarray
-    yaw_q: np.ndarray
-    torque_adr: np.ndarray
-    bb_ids: np.ndarray
-    mk_ids: np.ndarray
-    body_ids: np.ndarray
-    is_robot: np.ndarray
-    is_obst: np.ndarray
-
-    @classmethod
-    def of(cls, scene) -> "_Probes":
-        m, names = scene.model, scene.names
-        is_robot = np.zeros(m.ngeom, bool)
-        is_robot[[m.geom(g).id for g in names.geoms]] = True
-        is_obst = np.zeros(m.ngeom, bool)
-        if scene.layout.obstacles:
-            is_obst[[m.geom(o.name).id for o in scene.layout.obstacles]] = True
-        return cls(yaw_act=np.array([m.actuator(f"servo_{j}").id for j in names.yaw_joints]),
-                   pitch_act=np.array([m.actuator(f"servo_{j}").id for j in names.pitch_joints]),
-                   yaw_q=np.array([m.joint(j).qposadr[0] for j in names.yaw_joints]),
-                   torque_adr=np.array([m.sensor(s).adr[0] for s in names.yaw_torque_sensors]),
-                   bb_ids=np.array([m.site(s).id for s in names.backbone_sites]),
-                   mk_ids=np.array([m.site(s).id for s in names.marker_sites]),
-                   body_ids=np.array([m.body(b).id for b in names.modules]),
-                   is_robot=is_robot, is_obst=is_obst)
-
-
 def _new_record(K, N, W, n_markers, nq) -> dict:
     return {k: np.empty(s) for k, s in (
         ("backbone", (K, N + 2, 3)), ("markers", (K, n_markers, 3)), ("theta", (K, N)),
@@ -316,30 +285,15 @@ def _new_record(K, N, W, n_markers, nq) -> dict:
         ("obstacle_force", (K,)), ("qpos", (K, nq)))}
 
 
-def _record_contacts(rec, k, m, d, pr: _Probes, force6):
-    mujoco = mujoco_module()
-    nc = d.ncon
-    if not nc:
-        rec["self_contacts"][k] = rec["obstacle_contacts"][k] = rec["obstacle_force"][k] = 0.0
-        return
-    g1, g2 = d.contact.geom1[:nc], d.contact.geom2[:nc]
-    selfc = pr.is_robot[g1] & pr.is_robot[g2]
-    obst = (pr.is_robot[g1] & pr.is_obst[g2]) | (pr.is_obst[g1] & pr.is_robot[g2])
-    rec["self_contacts"][k] = selfc.sum()
-    rec["obstacle_contacts"][k] = obst.sum()
-    fsum = 0.0
-    for ci in np.flatnonzero(obst):
-        mujoco.mj_contactForce(m, d, int(ci), force6)
-        fsum += abs(force6[0])
-    rec["obstacle_force"][k] = fsum
-
-
-def _simulate_ticks(scene, ctrl, pr: _Probes, monitor: StabilityMonitor, sim: SimSettings, robot: Robot):
+def _simulate_ticks(scene, ctrl, pr: Probes, monitor: StabilityMonitor, sim: SimSettings, robot: Robot):
     """Settle, then run the control loop; returns (records truncated to the ticks done, wall s, stable)."""
     mujoco = mujoco_module()
     m, d, names = scene.model, scene.data, scene.names
     n_pitch = len(names.pitch_joints)
     nominal = ctrl.gait
+    pitch_links = names.pitch_links  # a property: computed once, not every tick
+    # a gait without pitch angles holds the pitch joints at the zeros set below
+    n_pitch_cmd = n_pitch if getattr(nominal, "pitch_angles", None) is not None else 0
     settle = scene.layout.settle_s if sim.settle_s is None else sim.settle_s
     d.ctrl[pr.yaw_act] = scene.theta0
     d.ctrl[pr.pitch_act] = _pitch_commands(nominal, 0.0, n_pitch, names.pitch_links)
@@ -357,8 +311,8 @@ def _simulate_ticks(scene, ctrl, pr: _Probes, monitor: StabilityMonitor, sim: Si
         tau_meas = d.sensordata[pr.torque_adr].copy()
         cmd = ctrl.step(t, tau_meas)
         d.ctrl[pr.yaw_act] = cmd
-        if n_pitch:
-            d.ctrl[pr.pitch_act] = _pitch_commands(nominal, ctrl.phase(t), n_pitch, names.pitch_links)
+        if n_pitch_cmd:
+            d.ctrl[pr.pitch_act] = _pitch_commands(nominal, ctrl.phase(t), n_pitch, pitch_links)
         rec["backbone"][k] = d.site_xpos[pr.bb_ids]
         rec["markers"][k] = d.site_xpos[pr.mk_ids]
         rec["theta"][k] = d.qpos[pr.yaw_q]
@@ -368,7 +322,7 @@ def _simulate_ticks(scene, ctrl, pr: _Probes, monitor: StabilityMonitor, sim: Si
         rec["tau_ext"][k] = ctrl.tau_ext
         rec["amplitudes"][k] = ctrl.amplitudes
         rec["nominal"][k] = ctrl.amplitudes - ctrl.deviation
-        _record_contacts(rec, k, m, d, pr, force6)
+        record_contacts(rec, k, m, d, pr, force6)
         if not stable or k == n_ticks:
             break
         mujoco.mj_step(m, d, sub)
@@ -446,7 +400,7 @@ def run_trial(gait: Gait, robot: Robot | None = None, environment: Environment =
     scene = build_scene(gait, robot, environment, model=model, sim=sim, control=control, seed=seed)
     ctrl = AdmittanceController(gait, period_s=sim.period_s, theta_max=robot.limits,
                                 settings=control, baseline=baseline)
-    pr = _Probes.of(scene)
+    pr = Probes.of(scene)
     monitor = StabilityMonitor(scene.model, scene.data, pr.body_ids, body_length_m=robot.body_length_m,
                                escape_bl=sim.escape_bl, cycles=sim.cycles)
     with captured_mujoco_warnings() as monitor.texts:
