@@ -170,3 +170,37 @@ def test_cli_flags_one_spelling_with_help(command):
     base = ["-o", "x"] if command == "compliance-study" else ["g.json"]
     a = p.parse_args(base + ["--period", "3", "--workers", "2"])
     assert a.period_s == 3.0 and a.workers == 2
+
+
+def test_contact_record_reads_the_normal_force_mj_contact_force_gives():
+    """The tick record's obstacle normal force (elliptic cone: read from efc_force at each contact's
+    address) equals the sum of mj_contactForce's normal components, contact by contact, exactly;
+    and the self/obstacle counts equal the geoms' classes, on a body pressed into a 0.3 BL board."""
+    from dataclasses import replace
+
+    from omegaturn.sim import build_scene
+    from omegaturn.sim._ticks import Probes, record_contacts
+    sc = build_scene(OMEGA, Robot(n_joints=8), PegBoard(spacing_bl=0.3), seed=2)
+    m, d = sc.model, sc.data
+    pr = Probes.of(sc)
+    assert pr.elliptic
+    rec = {k: np.zeros(1) for k in ("self_contacts", "obstacle_contacts", "obstacle_force")}
+    force6, seen = np.zeros(6), 0
+    for k in range(80):  # one 8 s cycle of the gait, commanded open loop, among the pegs
+        d.ctrl[pr.yaw_act] = OMEGA.angles(np.array(2 * np.pi * k / 80))
+        mujoco.mj_step(m, d, 10)
+        record_contacts(rec, 0, m, d, pr, force6)
+        g1, g2 = d.contact.geom1[:d.ncon], d.contact.geom2[:d.ncon]
+        obst = [i for i in range(d.ncon) if (pr.is_robot[g1[i]] and pr.is_obst[g2[i]])
+                or (pr.is_obst[g1[i]] and pr.is_robot[g2[i]])]
+        ref = 0.0
+        for i in obst:
+            mujoco.mj_contactForce(m, d, i, force6)
+            ref += abs(force6[0])
+        assert rec["obstacle_contacts"][0] == len(obst) and rec["obstacle_force"][0] == ref
+        assert rec["self_contacts"][0] == int((pr.is_robot[g1] & pr.is_robot[g2]).sum())
+        loop = dict(rec)
+        record_contacts(loop, 0, m, d, replace(pr, elliptic=False), force6)  # the per-contact calls
+        assert loop["obstacle_force"][0] == ref
+        seen += len(obst) > 0
+    assert seen > 0  # the check met peg contacts

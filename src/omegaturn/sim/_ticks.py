@@ -6,7 +6,8 @@ four boolean lookups, and with the elliptic friction cone (the default) each obs
 normal force read straight from ``efc_force`` at the contact's ``efc_address``, which is what
 ``mj_contactForce`` copies for that cone (it decodes the pyramid for the pyramidal cone, which
 keeps the call); the forces are summed one by one in contact order, as before
-(``tests/test_sim_runner.py`` compares whole trials with the per-contact calls).
+(``tests/test_sim_runner.py::test_contact_record_reads_the_normal_force_mj_contact_force_gives``
+compares it with the per-contact calls, exactly).
 """
 
 from __future__ import annotations
