@@ -24,6 +24,24 @@ def test_compiled_clearance_equals_robot_function(n):
     assert np.allclose(clearance(theta, robot), ref, atol=1e-12, rtol=0)
 
 
+
+def test_compiled_clearance_does_not_depend_on_the_shape_order():
+    # The kernel starts each shape with the previous shape's closest pair and skips pairs by lower
+    # bounds: that may change which pairs it measures, never the minimum. Each shape alone (no
+    # previous pair) and in a gait's phase order, reversed and shuffled: the same numbers, bit
+    # for bit, penetrating shapes included.
+    rng = np.random.default_rng(3)
+    robot = Robot(n_joints=8, link_width_m=0.06)
+    theta = np.concatenate([GAIT.angles(np.linspace(0, 2 * np.pi, 200, endpoint=False)),
+                            (3 * GAIT.angles(np.linspace(0, 2 * np.pi, 50, endpoint=False))).clip(-2.9, 2.9),
+                            rng.uniform(-2.6, 2.6, size=(200, 8))])
+    alone = np.array([clearance(t[None], robot)[0] for t in theta])
+    assert (alone < 0).any() and (alone > 0).any()
+    assert np.array_equal(clearance(theta, robot), alone)
+    assert np.array_equal(clearance(theta[::-1], robot)[::-1], alone)
+    p = rng.permutation(len(theta))
+    assert np.array_equal(clearance(theta[p], robot), alone[p])
+
 @pytest.mark.parametrize("space", SPACES)
 def test_map_against_brute_force(space):
     robot = Robot(theta_max=np.radians(75))

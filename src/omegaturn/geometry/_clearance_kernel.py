@@ -7,7 +7,12 @@ each). This kernel computes the identical quantity (separating-axis penetration 
 intersecting rectangles, smallest vertex-to-edge distance otherwise) pair by pair, and skips a pair
 whose circumscribed circles are apart by more than the best clearance found so far: two rectangles
 whose circumscribed circles (radius R) do not meet are separated by at least ``d - 2R``, so such a
-pair cannot hold the minimum. Each link has its own half length ``hl[i]`` and half width ``hw[i]``
+pair cannot hold the minimum. Three things make the skip and the pair cheap without changing
+the number: each shape starts with the previous shape's closest pair (phases come in order, so
+the best clearance is known early and more pairs are skipped); a pair whose largest
+separating-axis gap (a lower bound on the distance of two convex sets) is above the best by more
+than rounding skips its 32 vertex-edge distances; and those distances are compared squared, with
+one square root per pair (``sqrt`` is monotone, so the minimum is the same number). Each link has its own half length ``hl[i]`` and half width ``hw[i]``
 (arrays (N+1,)); the uniform robot passes equal values. ``tests/test_geometry_feasibility.py`` checks equality with the
 robot's function on random shapes, penetrating ones included.
 """
@@ -56,11 +61,6 @@ def closest_on_segment(px, py, ax, ay, bx, by):
 
 
 @_njit
-def _pt_seg(px, py, ax, ay, bx, by):
-    return closest_on_segment(px, py, ax, ay, bx, by)[0]
-
-
-@_njit
 def box_overlap(ta_x, ta_y, tb_x, tb_y, hla, hwa, hlb, hwb, dx, dy, ux, uy):
     """Smallest overlap of two rectangles (half lengths hl, half widths hw, unit tangents t, centre
     offset (dx, dy) from a to b) over the four separating axes t_a, n_a, t_b, n_b (n = left normal
@@ -84,6 +84,95 @@ def box_overlap(ta_x, ta_y, tb_x, tb_y, hla, hwa, hlb, hwb, dx, dy, ux, uy):
 
 
 @_njit
+def _pair_clearance(cix, ciy, cjx, cjy, hla, hwa, hlb, hwb, ta_x, ta_y, tb_x, tb_y, dx, dy, best,
+                    sx, sy, cxA, cyA, cxB, cyB, ux, uy):
+    """Clearance of links a and b (centres ``ci``, ``cj``, offset ``(dx, dy)`` from a to b, unit
+    tangents ``ta``, ``tb``): minus the penetration depth when they intersect, else their distance;
+    +inf when the pair cannot go below ``best`` (its largest separating-axis gap, a lower bound on
+    the distance, is above ``best`` by more than rounding)."""
+    pen = box_overlap(ta_x, ta_y, tb_x, tb_y, hla, hwa, hlb, hwb, dx, dy, ux, uy)
+    if pen > 0.0:
+        return -pen
+    if -pen - 1e-9 * (hla + hwa + hlb + hwb) >= best:
+        return np.inf
+    for k in range(4):
+        cxA[k] = cix + sx[k] * hla * ta_x + sy[k] * hwa * (-ta_y)
+        cyA[k] = ciy + sx[k] * hla * ta_y + sy[k] * hwa * ta_x
+        cxB[k] = cjx + sx[k] * hlb * tb_x + sy[k] * hwb * (-tb_y)
+        cyB[k] = cjy + sx[k] * hlb * tb_y + sy[k] * hwb * tb_x
+    # The smallest vertex-to-edge distance, as closest_on_segment computes each one, taken over the squared
+    # distances with one square root at the end (sqrt is monotone: the same number).
+    c2 = np.inf
+    for e in range(4):
+        e1 = (e + 1) % 4
+        bx = cxB[e1] - cxB[e]
+        by = cyB[e1] - cyB[e]
+        db = bx * bx + by * by
+        if db < 1e-300:
+            db = 1e-300
+        ax = cxA[e1] - cxA[e]
+        ay = cyA[e1] - cyA[e]
+        da = ax * ax + ay * ay
+        if da < 1e-300:
+            da = 1e-300
+        for k in range(4):
+            s = ((cxA[k] - cxB[e]) * bx + (cyA[k] - cyB[e]) * by) / db  # vertex of a, edge of b
+            if s < 0.0:
+                s = 0.0
+            elif s > 1.0:
+                s = 1.0
+            ex = cxA[k] - (cxB[e] + s * bx)
+            ey = cyA[k] - (cyB[e] + s * by)
+            v = ex * ex + ey * ey
+            if v < c2:
+                c2 = v
+            s = ((cxB[k] - cxA[e]) * ax + (cyB[k] - cyA[e]) * ay) / da  # vertex of b, edge of a
+            if s < 0.0:
+                s = 0.0
+            elif s > 1.0:
+                s = 1.0
+            ex = cxB[k] - (cxA[e] + s * ax)
+            ey = cyB[k] - (cyA[e] + s * ay)
+            v = ex * ex + ey * ey
+            if v < c2:
+                c2 = v
+    return math.sqrt(c2)
+
+
+@_njit
+def _shape_clearance(cen, ca, sa, hl, hw, R, prev, sx, sy, cxA, cyA, cxB, cyB, ux, uy):
+    """Minimum clearance of one shape (link centres ``cen`` (NL, 2), tangents ``(ca, sa)``) over its
+    non-adjacent pairs, the pair ``prev`` (the previous shape's closest, (-1, -1): none) first, so
+    that the circumscribed-circle test skips more pairs; ``prev`` is updated to this shape's
+    closest pair. The minimum of the same pair values, in another order: the same number."""
+    NL = cen.shape[0]
+    best = np.inf
+    pi = prev[0]
+    pj = prev[1]
+    if pi >= 0:
+        best = _pair_clearance(cen[pi, 0], cen[pi, 1], cen[pj, 0], cen[pj, 1], hl[pi], hw[pi], hl[pj], hw[pj],
+                               ca[pi], sa[pi], ca[pj], sa[pj], cen[pj, 0] - cen[pi, 0], cen[pj, 1] - cen[pi, 1],
+                               best, sx, sy, cxA, cyA, cxB, cyB, ux, uy)
+    for i in range(NL):
+        for j in range(i + 2, NL):
+            if i == pi and j == pj:
+                continue
+            dx = cen[j, 0] - cen[i, 0]
+            dy = cen[j, 1] - cen[i, 1]
+            d = math.sqrt(dx * dx + dy * dy)
+            R2 = R[i] + R[j]
+            if d >= R2 and d - R2 >= best:
+                continue
+            c = _pair_clearance(cen[i, 0], cen[i, 1], cen[j, 0], cen[j, 1], hl[i], hw[i], hl[j], hw[j],
+                                ca[i], sa[i], ca[j], sa[j], dx, dy, best, sx, sy, cxA, cyA, cxB, cyB, ux, uy)
+            if c < best:
+                best = c
+                prev[0] = i
+                prev[1] = j
+    return best
+
+
+@_njit
 def _kernel(angle, centre, hl, hw, out):
     M, NL = angle.shape
     R = np.empty(NL)
@@ -97,67 +186,54 @@ def _kernel(angle, centre, hl, hw, out):
     cyB = np.empty(4)
     ux = np.empty(4)
     uy = np.empty(4)
+    ca = np.empty(NL)
+    sa = np.empty(NL)
+    prev = np.full(2, -1, dtype=np.int64)
     for m in range(M):
-        best = np.inf
         for i in range(NL):
-            ta_x = math.cos(angle[m, i])
-            ta_y = math.sin(angle[m, i])
-            for j in range(i + 2, NL):
-                dx = centre[m, j, 0] - centre[m, i, 0]
-                dy = centre[m, j, 1] - centre[m, i, 1]
-                d = math.sqrt(dx * dx + dy * dy)
-                R2 = R[i] + R[j]
-                if d >= R2 and d - R2 >= best:
-                    continue
-                tb_x = math.cos(angle[m, j])
-                tb_y = math.sin(angle[m, j])
-                hla = hl[i]
-                hwa = hw[i]
-                hlb = hl[j]
-                hwb = hw[j]
-                pen = box_overlap(ta_x, ta_y, tb_x, tb_y, hla, hwa, hlb, hwb, dx, dy, ux, uy)
-                if pen > 0.0:
-                    c = -pen
-                else:
-                    for k in range(4):
-                        cxA[k] = centre[m, i, 0] + sx[k] * hla * ta_x + sy[k] * hwa * (-ta_y)
-                        cyA[k] = centre[m, i, 1] + sx[k] * hla * ta_y + sy[k] * hwa * ta_x
-                        cxB[k] = centre[m, j, 0] + sx[k] * hlb * tb_x + sy[k] * hwb * (-tb_y)
-                        cyB[k] = centre[m, j, 1] + sx[k] * hlb * tb_y + sy[k] * hwb * tb_x
-                    c = np.inf
-                    for k in range(4):
-                        for e in range(4):
-                            e1 = (e + 1) % 4
-                            v = _pt_seg(cxA[k], cyA[k], cxB[e], cyB[e], cxB[e1], cyB[e1])
-                            if v < c:
-                                c = v
-                            v = _pt_seg(cxB[k], cyB[k], cxA[e], cyA[e], cxA[e1], cyA[e1])
-                            if v < c:
-                                c = v
-                if c < best:
-                    best = c
-        out[m] = best
+            ca[i] = math.cos(angle[m, i])
+            sa[i] = math.sin(angle[m, i])
+        out[m] = _shape_clearance(centre[m], ca, sa, hl, hw, R, prev, sx, sy, cxA, cyA, cxB, cyB, ux, uy)
 
 
 @_njit
-def _chain(theta, L, angle, centre):
-    """Link angles and centres in the shape frame, as omegaturn.robot.chain_kinematics; L (N+1,)."""
+def _kernel_theta(theta, L, hl, hw, out):
+    """The chain kinematics (link angles and centres in the shape frame, as
+    :func:`omegaturn.robot.chain_kinematics`), then :func:`_kernel`'s minimum, for each shape, the
+    chain's cosines and sines reused (the same numbers: ``cos`` of the same link angle); L (N+1,)."""
     M, N = theta.shape
+    NL = N + 1
+    R = np.empty(NL)
+    for i in range(NL):
+        R[i] = math.sqrt(hl[i] * hl[i] + hw[i] * hw[i])
+    sx = np.array([1.0, -1.0, -1.0, 1.0])
+    sy = np.array([1.0, 1.0, -1.0, -1.0])
+    cxA = np.empty(4)
+    cyA = np.empty(4)
+    cxB = np.empty(4)
+    cyB = np.empty(4)
+    ux = np.empty(4)
+    uy = np.empty(4)
+    ca = np.empty(NL)
+    sa = np.empty(NL)
+    cen = np.empty((NL, 2))
+    prev = np.full(2, -1, dtype=np.int64)
     for m in range(M):
         a = 0.0
         fx = 0.5 * L[0]
         fy = 0.0
-        angle[m, 0] = 0.0
-        for i in range(N + 1):
+        for i in range(NL):
             if i > 0:
                 a += theta[m, i - 1]
-                angle[m, i] = a
             ct = math.cos(a)
             st = math.sin(a)
-            centre[m, i, 0] = fx - 0.5 * L[i] * ct
-            centre[m, i, 1] = fy - 0.5 * L[i] * st
+            ca[i] = ct
+            sa[i] = st
+            cen[i, 0] = fx - 0.5 * L[i] * ct
+            cen[i, 1] = fy - 0.5 * L[i] * st
             fx -= L[i] * ct
             fy -= L[i] * st
+        out[m] = _shape_clearance(cen, ca, sa, hl, hw, R, prev, sx, sy, cxA, cyA, cxB, cyB, ux, uy)
 
 
 def min_clearance_theta(theta: np.ndarray, link_length, link_width) -> np.ndarray:
@@ -170,11 +246,8 @@ def min_clearance_theta(theta: np.ndarray, link_length, link_width) -> np.ndarra
     th = np.ascontiguousarray(theta, dtype=np.float64).reshape((-1, N))
     L = link_lengths(link_length, N + 1)
     W = link_lengths(link_width, N + 1)
-    angle = np.empty((th.shape[0], N + 1))
-    centre = np.empty((th.shape[0], N + 1, 2))
-    _chain(th, L, angle, centre)
     out = np.empty(th.shape[0])
-    _kernel(angle, centre, 0.5 * L, 0.5 * W, out)
+    _kernel_theta(th, L, 0.5 * L, 0.5 * W, out)
     return out.reshape(lead)
 
 
