@@ -116,6 +116,17 @@ class GaitFamily:
         """
         return np.stack([g.angles(tau) for g in gaits])
 
+    def check(self, x) -> None:
+        """Raise :class:`~omegaturn._validate.InputError` where ``x`` is not a valid gait of this
+        family, as :meth:`gait` does (the default builds the gait; families override it cheaply).
+
+        Parameters
+        ----------
+        x : array_like
+            Parameter vector, shape (D,) (SI units: rad for angles).
+        """
+        self.gait(x)
+
     def neutral(self, x) -> np.ndarray | None:
         """The neutral point of ``x``: the ``AMPLITUDES`` set to zero (a straight body).
 
@@ -216,6 +227,32 @@ def two_wave_bounds(robot: Robot, optimizer=None):
     return search, sample
 
 
+#: Allowed ranges (2, 6) of :data:`TWO_WAVE_PARAMS` in SI units, as :class:`~omegaturn.gaits.TwoWave`
+#: validates them.
+_TWO_WAVE_RANGE = np.array([{p.name: p for p in TwoWave.PARAMS}[n].si_range for n in TWO_WAVE_PARAMS]).T
+
+#: The x-independent terms of :meth:`TwoWaveFamily.angle_jacobian` by (N, k_f, k_o, phases): the
+#: optimizer asks for the same phase grids at every point. A few grids per problem; cleared when full.
+_WAVE_TERMS: dict = {}
+
+
+def _fixed_wave_terms(n_joints: int, k_f: float, k_o: float, tau) -> tuple:
+    """``joint_phases(N, k_f)`` and ``sin``, ``cos`` of the omega wave's phases ``tau + joint_phases(N,
+    k_o)`` at the phases ``tau`` (T, 1): read-only arrays, computed once per grid (the same numbers
+    as computing them at every call)."""
+    key = (n_joints, k_f, k_o, tau.tobytes())
+    hit = _WAVE_TERMS.get(key)
+    if hit is None:
+        if len(_WAVE_TERMS) >= 64:
+            _WAVE_TERMS.clear()
+        po = tau + joint_phases(n_joints, k_o)
+        hit = (joint_phases(n_joints, k_f), np.sin(po), np.cos(po))
+        for v in hit:
+            v.setflags(write=False)
+        _WAVE_TERMS[key] = hit
+    return hit
+
+
 @FAMILIES.register("two-wave")
 @dataclass(frozen=True)
 class TwoWaveFamily(GaitFamily):
@@ -269,6 +306,20 @@ class TwoWaveFamily(GaitFamily):
     def gait(self, x) -> TwoWave:
         return TwoWave(self.n_joints, self.k_f, self.k_o, *map(float, x))
 
+    def check(self, x) -> None:
+        """As :meth:`GaitFamily.check`: a vector of six numbers inside the ranges the gait validates
+        (:attr:`~omegaturn.gaits.base.Param.si_range`) passes without building the gait (N, k_f and
+        k_o were checked with the family); anything else gets the gait's own error.
+
+        Parameters
+        ----------
+        x : array_like
+            Parameter vector, shape (6,) (SI units: rad for angles).
+        """
+        v = np.asarray(x, dtype=float)
+        if not (v.shape == (6,) and bool(np.all((v >= _TWO_WAVE_RANGE[0]) & (v <= _TWO_WAVE_RANGE[1])))):
+            self.gait(x)
+
     def angle_jacobian(self, x, tau, *, rates: bool = True):
         """Joint angles, phase rates and their exact derivatives with respect to ``x``.
 
@@ -292,24 +343,32 @@ class TwoWaveFamily(GaitFamily):
         """
         a, g, phf, Ao, pho, psi = map(float, x)
         tau = np.asarray(tau, dtype=float)[:, None]
-        pf = tau + psi + joint_phases(self.n_joints, self.k_f)
-        po = tau + joint_phases(self.n_joints, self.k_o)
-        Sf, Cf, So, Co = np.sin(pf), np.cos(pf), np.sin(po), np.cos(po)
+        jf, So, Co = _fixed_wave_terms(self.n_joints, self.k_f, self.k_o, tau)
+        pf = tau + psi + jf
+        Sf, Cf = np.sin(pf), np.cos(pf)
         uf, uo = tau + psi + phf, tau + pho
         su, cu, so, co = np.sin(uf), np.cos(uf), np.sin(uo), np.cos(uo)
-        Af, dAf, d2Af = a * (g + su), a * cu, -a * su
-        Am, dAm = Ao * (1 + so), Ao * co
+        gs, dAf, os_, dAm = g + su, a * cu, 1 + so, Ao * co
+        Af, Am = a * gs, Ao * os_
         theta = Af * Sf + Am * So
+        J = np.empty((6,) + theta.shape)
+        np.multiply(gs, Sf, out=J[0])
+        np.multiply(a, Sf, out=J[1])
+        np.multiply(dAf, Sf, out=J[2])
+        np.multiply(os_, So, out=J[3])
+        np.multiply(dAm, So, out=J[4])
+        np.add(dAf * Sf, Af * Cf, out=J[5])
         if not rates:
-            J = np.stack([(g + su) * Sf, a * Sf, a * cu * Sf, (1 + so) * So, Ao * co * So,
-                          dAf * Sf + Af * Cf])
             return theta, None, J, None
-        dtheta = dAf * Sf + Af * Cf + dAm * So + Am * Co
-        J = np.stack([(g + su) * Sf, a * Sf, a * cu * Sf, (1 + so) * So, Ao * co * So,
-                      dAf * Sf + Af * Cf])
-        dJ = np.stack([cu * Sf + (g + su) * Cf, a * Cf, -a * su * Sf + a * cu * Cf,
-                       co * So + (1 + so) * Co, -Ao * so * So + Ao * co * Co,
-                       d2Af * Sf + 2 * dAf * Cf - Af * Sf])
+        d2Af = -a * su
+        dtheta = J[5] + dAm * So + Am * Co
+        dJ = np.empty_like(J)
+        np.add(cu * Sf, gs * Cf, out=dJ[0])
+        np.multiply(a, Cf, out=dJ[1])
+        np.add(-a * su * Sf, dAf * Cf, out=dJ[2])
+        np.add(co * So, os_ * Co, out=dJ[3])
+        np.add(-Ao * so * So, dAm * Co, out=dJ[4])
+        np.subtract(d2Af * Sf + 2 * dAf * Cf, Af * Sf, out=dJ[5])
         return theta, dtheta, J, dJ
 
     def angles(self, gaits, tau) -> np.ndarray:

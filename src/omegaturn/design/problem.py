@@ -17,6 +17,7 @@ Constraints at every instant are enforced in two stages:
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,6 +67,14 @@ def clearance_gradient(th, robot: Robot) -> np.ndarray:
         cs = clearance(np.concatenate([t[:, None, :] + E, t[:, None, :] - E], 1), robot)
         dc[pen] = (cs[:, :N] - cs[:, N:]) / (2 * h)
     return dc
+
+
+@functools.lru_cache(maxsize=16)
+def _grid(n: int, midpoints: bool) -> np.ndarray:
+    """:func:`~omegaturn.gaits.base.phase_grid`, computed once per size (read only)."""
+    g = phase_grid(n, midpoints=midpoints)
+    g.setflags(write=False)
+    return g
 
 
 def _binding_joint(theta, robot: Robot) -> np.ndarray:
@@ -118,8 +127,9 @@ class Problem:
 
     @property
     def tau_c(self) -> np.ndarray:
-        """Dense constraint grid (``phase_samples * OVERSAMPLE`` phases), grouped into windows."""
-        return phase_grid(self.optimizer.phase_samples * OVERSAMPLE)
+        """Dense constraint grid (``phase_samples * OVERSAMPLE`` phases), grouped into windows
+        (read only)."""
+        return _grid(self.optimizer.phase_samples * OVERSAMPLE, False)
 
     @property
     def windows(self) -> int:
@@ -241,14 +251,13 @@ class Problem:
         tally : Tally
             Counter of simulated gaits, updated in place.
         """
-        from ..gaits.base import phase_grid as _grid
         tally.n += 1
         x = np.asarray(x, dtype=float)
         try:
-            self.family.gait(x)  # validate the candidate
+            self.family.check(x)  # validate the candidate
         except InputError as e:
             raise Failure(f"a candidate is not a valid gait: {e}") from None
-        th, dth, J, dJ = self.family.angle_jacobian(x, _grid(self.solver.n_steps, midpoints=True))
+        th, dth, J, dJ = self.family.angle_jacobian(x, _grid(self.solver.n_steps, True))
         return rotation_gradient(th, dth, J, dJ, self.robot, self.solver)
 
     def rotation(self, gaits, tally: Tally) -> tuple[np.ndarray, np.ndarray]:

@@ -71,9 +71,13 @@ class Param:
         if self.integer:
             return check_int(self.key, value, int(self.lo), int(self.hi))
         scale = 1 / _DEG if self.angle else 1.0
-        lo = self.lo * _DEG if self.angle else self.lo
-        hi = self.hi * _DEG if self.angle else self.hi
+        lo, hi = self.si_range
         return check_real(self.key, value, lo, hi, scale=scale, unit="deg" if self.angle else "")
+
+    @property
+    def si_range(self) -> tuple[float, float]:
+        """The allowed closed range in SI units (radians for angles), as :meth:`validate` checks it."""
+        return (self.lo * _DEG, self.hi * _DEG) if self.angle else (self.lo, self.hi)
 
     def to_file(self, value):
         return int(value) if self.integer else (float(value) / _DEG if self.angle else float(value))
