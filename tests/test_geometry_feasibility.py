@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from omegaturn import Robot, TwoWave
-from omegaturn.geometry.feasibility import (clearance, feasibility_map, gait_margins, refined_min)
+from omegaturn.geometry.feasibility import (clearance, feasibility_map, gait_margins, refined_min,
+                                            window_clearance)
 from omegaturn.geometry.shape_space import SPACES, sub_space_angles
 from omegaturn.robot import self_collision_clearance
 
@@ -41,6 +42,24 @@ def test_compiled_clearance_does_not_depend_on_the_shape_order():
     assert np.array_equal(clearance(theta[::-1], robot)[::-1], alone)
     p = rng.permutation(len(theta))
     assert np.array_equal(clearance(theta[p], robot), alone[p])
+
+
+@pytest.mark.parametrize("window", [1, 4, 8])
+def test_window_clearance_is_the_window_minimum_and_first_argmin(window):
+    # The windowed kernel starts each shape from its window's minimum so far and skips pairs that
+    # cannot go below it: the same minimum, bit for bit, and numpy's argmin (the first of equal
+    # values: a window of identical shapes points at its first).
+    rng = np.random.default_rng(window)
+    robot = Robot(n_joints=8, link_width_m=0.06)
+    theta = np.concatenate([GAIT.angles(np.linspace(0, 2 * np.pi, 256, endpoint=False)),
+                            np.repeat(GAIT.angles(np.array([0.7, 2.0])), 8, axis=0),
+                            rng.uniform(-2.6, 2.6, size=(64, 8))])
+    c = clearance(theta, robot).reshape(-1, window)
+    m, k = window_clearance(theta, robot, window)
+    assert np.array_equal(m, c.min(-1))
+    assert np.array_equal(k, c.argmin(-1) + window * np.arange(len(c)))
+    with pytest.raises(ValueError):
+        window_clearance(theta[:-1], robot, 8 if window == 1 else window)
 
 @pytest.mark.parametrize("space", SPACES)
 def test_map_against_brute_force(space):

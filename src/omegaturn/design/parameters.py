@@ -28,7 +28,7 @@ from .._registry import Registry
 from .._validate import InputError, check_int, check_real
 from ..gaits import Offset, TwoWave
 from ..gaits.base import Gait
-from ..gaits.two_wave import joint_phases, two_wave_angles
+from ..gaits.two_wave import fixed_wave_terms, joint_phases, two_wave_angles
 from ..robot import Robot
 
 __all__ = ["GaitFamily", "TwoWaveFamily", "OffsetFamily", "CallableFamily", "FAMILIES",
@@ -164,6 +164,19 @@ class GaitFamily:
         """
         return np.array([float(getattr(gait, n)) for n in self.names])
 
+    def shape_angles(self, x, tau) -> np.ndarray:
+        """Joint angles (T, N) of ``gait(x)`` at the phases ``tau`` (T,), the same numbers as
+        :meth:`angle_jacobian`'s.
+
+        Parameters
+        ----------
+        x : array_like
+            Parameter vector, shape (D,) (SI units: rad for angles).
+        tau : array_like
+            Phases, shape (T,) (rad).
+        """
+        return self.gait(np.asarray(x, dtype=float)).angles_and_rates(tau)[0]
+
     def angle_jacobian(self, x, tau, *, rates: bool = True):
         """Joint angles and rates (T, N) at ``tau`` and their derivatives (D, T, N) with respect to
         ``x``: central differences of the gait's angles (geometry only, step ``ANGLE_FD_STEP``,
@@ -230,28 +243,6 @@ def two_wave_bounds(robot: Robot, optimizer=None):
 #: Allowed ranges (2, 6) of :data:`TWO_WAVE_PARAMS` in SI units, as :class:`~omegaturn.gaits.TwoWave`
 #: validates them.
 _TWO_WAVE_RANGE = np.array([{p.name: p for p in TwoWave.PARAMS}[n].si_range for n in TWO_WAVE_PARAMS]).T
-
-#: The x-independent terms of :meth:`TwoWaveFamily.angle_jacobian` by (N, k_f, k_o, phases): the
-#: optimizer asks for the same phase grids at every point. A few grids per problem; cleared when full.
-_WAVE_TERMS: dict = {}
-
-
-def _fixed_wave_terms(n_joints: int, k_f: float, k_o: float, tau) -> tuple:
-    """``joint_phases(N, k_f)`` and ``sin``, ``cos`` of the omega wave's phases ``tau + joint_phases(N,
-    k_o)`` at the phases ``tau`` (T, 1): read-only arrays, computed once per grid (the same numbers
-    as computing them at every call)."""
-    key = (n_joints, k_f, k_o, tau.tobytes())
-    hit = _WAVE_TERMS.get(key)
-    if hit is None:
-        if len(_WAVE_TERMS) >= 64:
-            _WAVE_TERMS.clear()
-        po = tau + joint_phases(n_joints, k_o)
-        hit = (joint_phases(n_joints, k_f), np.sin(po), np.cos(po))
-        for v in hit:
-            v.setflags(write=False)
-        _WAVE_TERMS[key] = hit
-    return hit
-
 
 @FAMILIES.register("two-wave")
 @dataclass(frozen=True)
@@ -320,6 +311,19 @@ class TwoWaveFamily(GaitFamily):
         if not (v.shape == (6,) and bool(np.all((v >= _TWO_WAVE_RANGE[0]) & (v <= _TWO_WAVE_RANGE[1])))):
             self.gait(x)
 
+    def shape_angles(self, x, tau) -> np.ndarray:
+        """Joint angles (T, N) at ``tau``: :meth:`angle_jacobian`'s, computed alone (the same numbers).
+
+        Parameters
+        ----------
+        x : (6,) array_like, the parameters (:data:`TWO_WAVE_PARAMS`, rad)
+        tau : (T,) array_like, phases (rad)
+        """
+        a, g, phf, Ao, pho, psi = map(float, x)
+        tau = np.asarray(tau, dtype=float)[:, None]
+        jf, So, _ = fixed_wave_terms(self.n_joints, self.k_f, self.k_o, tau)
+        return a * (g + np.sin(tau + psi + phf)) * np.sin(tau + psi + jf) + Ao * (1 + np.sin(tau + pho)) * So
+
     def angle_jacobian(self, x, tau, *, rates: bool = True):
         """Joint angles, phase rates and their exact derivatives with respect to ``x``.
 
@@ -343,7 +347,7 @@ class TwoWaveFamily(GaitFamily):
         """
         a, g, phf, Ao, pho, psi = map(float, x)
         tau = np.asarray(tau, dtype=float)[:, None]
-        jf, So, Co = _fixed_wave_terms(self.n_joints, self.k_f, self.k_o, tau)
+        jf, So, Co = fixed_wave_terms(self.n_joints, self.k_f, self.k_o, tau)
         pf = tau + psi + jf
         Sf, Cf = np.sin(pf), np.cos(pf)
         uf, uo = tau + psi + phf, tau + pho

@@ -24,7 +24,7 @@ import numpy as np
 
 from .._validate import InputError
 from ..gaits.base import phase_grid
-from ..geometry.feasibility import clearance, gait_margins, phase_margins, zoom_minima
+from ..geometry.feasibility import clearance, gait_margins, phase_margins, window_clearance, zoom_minima
 from ..media import ForceLaw
 from ..quasistatic import SolverSettings, rotation_per_cycle
 from ..quasistatic.gradient import has_exact_gradient, rotation_gradient
@@ -165,12 +165,11 @@ class Problem:
         extra = np.zeros(0) if extra is None else extra
         tau_c = self.tau_c
         theta = self.family.angles(gaits, np.concatenate([tau_c, extra]))
-        jm, cl = phase_margins(theta, self.robot)
-        Td, W = len(tau_c), self.windows
-        parts = []
-        for v in (jm, cl):
-            win = v[:, :Td].reshape(len(gaits), W, Td // W).min(axis=-1)
-            parts.append(np.concatenate([win, v[:, Td:]], axis=-1))
+        K, Td, W = len(gaits), len(tau_c), self.windows
+        jm = joint_limit_margin(theta, self.robot)
+        cw = window_clearance(theta[:, :Td].reshape(K * Td, -1), self.robot, Td // W)[0].reshape(K, W)
+        parts = [np.concatenate([jm[:, :Td].reshape(K, W, Td // W).min(axis=-1), jm[:, Td:]], axis=-1),
+                 np.concatenate([cw, clearance(theta[:, Td:], self.robot)], axis=-1)]
         s = self.optimizer
         return np.concatenate([parts[0] - s.min_joint_margin - SAFETY_RAD,
                                (parts[1] - s.min_clearance_m - SAFETY_M) * (1.0 / self.robot.link_length_m)],
@@ -205,22 +204,26 @@ class Problem:
         extra = np.zeros(0) if extra is None else np.asarray(extra, dtype=float)
         tau_c = self.tau_c
         Td, W = len(tau_c), self.windows
-        theta, _, J, _ = self.family.angle_jacobian(x, np.concatenate([tau_c, extra]), rates=False)
-        jm, cl = phase_margins(theta, self.robot)
-
-        def pick(v):  # indices of the window minima, then the extra phases
-            k = v[:Td].reshape(W, Td // W).argmin(-1) + np.arange(W) * (Td // W)
-            return np.concatenate([k, Td + np.arange(len(extra))])
-
-        kj, kc = pick(jm), pick(cl)
+        tau = np.concatenate([tau_c, extra])
+        theta = self.family.shape_angles(x, tau)
+        jm = joint_limit_margin(theta, self.robot)
+        rest = Td + np.arange(len(extra))  # the extra phases, each its own constraint
+        kj = np.concatenate([jm[:Td].reshape(W, Td // W).argmin(-1) + np.arange(W) * (Td // W), rest])
+        cw, kw = window_clearance(theta[:Td], self.robot, Td // W)  # window minima and where
+        kc = np.concatenate([kw, rest])
+        cl = np.concatenate([cw, clearance(theta[Td:], self.robot)])
+        # The Jacobian at the phases that set the constraints only (the same numbers as its rows
+        # at every phase: elementwise in the phase).
+        _, _, J, _ = self.family.angle_jacobian(x, tau[np.concatenate([kj, kc])], rates=False)
+        Jj, Jc = J[:, :len(kj)], J[:, len(kj):]
         i = _binding_joint(theta[kj], self.robot)
-        gj = -np.sign(theta[kj, i])[:, None] * J[:, kj, i].T  # (W+E, D)
+        gj = -np.sign(theta[kj, i])[:, None] * Jj[:, np.arange(len(kj)), i].T  # (W+E, D)
         s = self.optimizer
-        cc = (cl[kc] - s.min_clearance_m - SAFETY_M) / self.robot.link_length_m
+        cc = (cl - s.min_clearance_m - SAFETY_M) / self.robot.link_length_m
         near = np.ones(len(kc), dtype=bool) if far is None else cc <= far
         dc = clearance_gradient(theta[kc[near]], self.robot)  # (M, N)
         gc = np.zeros((len(kc), J.shape[0]))
-        gc[near] = np.einsum("mn,dmn->md", dc, J[:, kc[near], :])
+        gc[near] = np.einsum("mn,dmn->md", dc, Jc[:, near, :])
         c = np.concatenate([jm[kj] - s.min_joint_margin - SAFETY_RAD, cc])
         return c, np.concatenate([gj, gc / self.robot.link_length_m])
 

@@ -16,7 +16,7 @@ import numpy as np
 from .base import Gait, Param, register
 
 __all__ = ["TwoWave", "Geometric", "two_wave_angles", "two_wave_shape_angles", "forward_amplitude",
-           "omega_amplitude", "wave_phases", "joint_phases"]
+           "omega_amplitude", "wave_phases", "joint_phases", "fixed_wave_terms"]
 
 _TWO_WAVE_PARAMS = (
     Param("k_f", "k_f", 0.0, 10.0, None, "forward-wave spatial frequency (waves on the body)"),
@@ -47,6 +47,43 @@ def joint_phases(n_joints: int, k) -> np.ndarray:
     """
     idx = np.arange(1, n_joints + 1, dtype=float)
     return 2 * np.pi * np.asarray(k, dtype=float)[..., None] * idx / n_joints
+
+
+#: The parameter-independent terms of the two-wave angles by (N, k_f, k_o, phases) (the
+#: optimizer's :meth:`~omegaturn.design.TwoWaveFamily.angle_jacobian` asks for the same phase grids at every point). A few grids per problem; cleared when full.
+_WAVE_TERMS: dict = {}
+
+
+def fixed_wave_terms(n_joints: int, k_f: float, k_o: float, tau) -> tuple:
+    """``joint_phases(N, k_f)`` and ``sin``, ``cos`` of the omega wave's phases ``tau + joint_phases(N,
+    k_o)`` at the phases ``tau`` (T, 1): read-only arrays, computed once per grid (the same numbers
+    as computing them at every call).
+
+    Parameters
+    ----------
+    n_joints : int
+        Number of joints N.
+    k_f, k_o : float
+        Spatial frequencies of the forward and the omega wave.
+    tau : ndarray, shape (T, 1)
+        Phases (rad).
+
+    Returns
+    -------
+    tuple of three read-only ndarrays
+        Shapes (N,), (T, N), (T, N).
+    """
+    key = (n_joints, k_f, k_o, tau.tobytes())
+    hit = _WAVE_TERMS.get(key)
+    if hit is None:
+        if len(_WAVE_TERMS) >= 64:
+            _WAVE_TERMS.clear()
+        po = tau + joint_phases(n_joints, k_o)
+        hit = (joint_phases(n_joints, k_f), np.sin(po), np.cos(po))
+        for v in hit:
+            v.setflags(write=False)
+        _WAVE_TERMS[key] = hit
+    return hit
 
 
 def wave_phases(tau_f, tau_o, *, n_joints: int, k_f, k_o):

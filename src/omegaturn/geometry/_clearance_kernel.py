@@ -31,7 +31,7 @@ try:
 except ImportError:  # pragma: no cover - numba is a declared dependency
     HAVE_NUMBA = False
 
-__all__ = ["HAVE_NUMBA", "min_clearance", "min_clearance_theta"]
+__all__ = ["HAVE_NUMBA", "min_clearance", "min_clearance_theta", "window_min_clearance_theta"]
 
 
 def _njit(f):
@@ -140,19 +140,22 @@ def _pair_clearance(cix, ciy, cjx, cjy, hla, hwa, hlb, hwb, ta_x, ta_y, tb_x, tb
 
 
 @_njit
-def _shape_clearance(cen, ca, sa, hl, hw, R, prev, sx, sy, cxA, cyA, cxB, cyB, ux, uy):
-    """Minimum clearance of one shape (link centres ``cen`` (NL, 2), tangents ``(ca, sa)``) over its
-    non-adjacent pairs, the pair ``prev`` (the previous shape's closest, (-1, -1): none) first, so
-    that the circumscribed-circle test skips more pairs; ``prev`` is updated to this shape's
-    closest pair. The minimum of the same pair values, in another order: the same number."""
+def _shape_clearance(cen, ca, sa, hl, hw, R, prev, best, sx, sy, cxA, cyA, cxB, cyB, ux, uy):
+    """``min(best, c)``, ``c`` the minimum clearance of one shape (link centres ``cen`` (NL, 2),
+    tangents ``(ca, sa)``) over its non-adjacent pairs (``best = inf``: ``c`` itself; a finite
+    ``best`` skips more pairs, and the result is ``c`` exactly where ``c < best``). The pair ``prev``
+    (the previous shape's closest, (-1, -1): none) comes first, so that the circumscribed-circle
+    test skips more pairs; ``prev`` is updated to the pair that set the result. The minimum of the
+    same pair values, in another order: the same number."""
     NL = cen.shape[0]
-    best = np.inf
     pi = prev[0]
     pj = prev[1]
     if pi >= 0:
-        best = _pair_clearance(cen[pi, 0], cen[pi, 1], cen[pj, 0], cen[pj, 1], hl[pi], hw[pi], hl[pj], hw[pj],
-                               ca[pi], sa[pi], ca[pj], sa[pj], cen[pj, 0] - cen[pi, 0], cen[pj, 1] - cen[pi, 1],
-                               best, sx, sy, cxA, cyA, cxB, cyB, ux, uy)
+        c = _pair_clearance(cen[pi, 0], cen[pi, 1], cen[pj, 0], cen[pj, 1], hl[pi], hw[pi], hl[pj], hw[pj],
+                            ca[pi], sa[pi], ca[pj], sa[pj], cen[pj, 0] - cen[pi, 0], cen[pj, 1] - cen[pi, 1],
+                            best, sx, sy, cxA, cyA, cxB, cyB, ux, uy)
+        if c < best:
+            best = c
     for i in range(NL):
         for j in range(i + 2, NL):
             if i == pi and j == pj:
@@ -193,14 +196,17 @@ def _kernel(angle, centre, hl, hw, out):
         for i in range(NL):
             ca[i] = math.cos(angle[m, i])
             sa[i] = math.sin(angle[m, i])
-        out[m] = _shape_clearance(centre[m], ca, sa, hl, hw, R, prev, sx, sy, cxA, cyA, cxB, cyB, ux, uy)
+        out[m] = _shape_clearance(centre[m], ca, sa, hl, hw, R, prev, np.inf, sx, sy, cxA, cyA, cxB, cyB, ux, uy)
 
 
 @_njit
-def _kernel_theta(theta, L, hl, hw, out):
+def _kernel_theta(theta, L, hl, hw, window, out, arg):
     """The chain kinematics (link angles and centres in the shape frame, as
     :func:`omegaturn.robot.chain_kinematics`), then :func:`_kernel`'s minimum, for each shape, the
-    chain's cosines and sines reused (the same numbers: ``cos`` of the same link angle); L (N+1,)."""
+    chain's cosines and sines reused (the same numbers: ``cos`` of the same link angle); L (N+1,).
+    ``window`` > 1: the minimum ``out[w]`` of each run of ``window`` shapes and the first shape
+    ``arg[w]`` that has it (numpy's ``argmin``), each shape started from the run's minimum so far
+    (pairs that cannot go below it are skipped)."""
     M, N = theta.shape
     NL = N + 1
     R = np.empty(NL)
@@ -233,7 +239,17 @@ def _kernel_theta(theta, L, hl, hw, out):
             cen[i, 1] = fy - 0.5 * L[i] * st
             fx -= L[i] * ct
             fy -= L[i] * st
-        out[m] = _shape_clearance(cen, ca, sa, hl, hw, R, prev, sx, sy, cxA, cyA, cxB, cyB, ux, uy)
+        if window == 1:
+            out[m] = _shape_clearance(cen, ca, sa, hl, hw, R, prev, np.inf, sx, sy, cxA, cyA, cxB, cyB, ux, uy)
+            continue
+        w = m // window
+        if m % window == 0:
+            out[w] = np.inf
+            arg[w] = m
+        c = _shape_clearance(cen, ca, sa, hl, hw, R, prev, out[w], sx, sy, cxA, cyA, cxB, cyB, ux, uy)
+        if c < out[w]:
+            out[w] = c
+            arg[w] = m
 
 
 def min_clearance_theta(theta: np.ndarray, link_length, link_width) -> np.ndarray:
@@ -247,8 +263,30 @@ def min_clearance_theta(theta: np.ndarray, link_length, link_width) -> np.ndarra
     L = link_lengths(link_length, N + 1)
     W = link_lengths(link_width, N + 1)
     out = np.empty(th.shape[0])
-    _kernel_theta(th, L, 0.5 * L, 0.5 * W, out)
+    _kernel_theta(th, L, 0.5 * L, 0.5 * W, 1, out, np.empty(0, dtype=np.int64))
     return out.reshape(lead)
+
+
+def window_min_clearance_theta(theta: np.ndarray, window: int, link_length, link_width):
+    """The minimum clearance (m) of each run of ``window`` consecutive shapes of ``theta`` (M, N)
+    (M a multiple of ``window``) and the index of its first minimizing shape: the same numbers as
+    ``c.reshape(-1, window).min(-1)`` and ``argmin`` of the shapes' clearances ``c``
+    (:func:`min_clearance_theta`), faster (each shape is started from its run's minimum so far).
+
+    link_length, link_width : float or (N+1,) per-link values (m).
+    """
+    th = np.ascontiguousarray(theta, dtype=np.float64)
+    M, N = th.shape
+    if window < 1 or M % window:
+        raise ValueError(f"window: expected a divisor of the {M} shapes, got {window}")
+    L = link_lengths(link_length, N + 1)
+    out = np.empty(M // window)
+    arg = np.empty(M // window, dtype=np.int64)
+    if M:
+        _kernel_theta(th, L, 0.5 * L, 0.5 * link_lengths(link_width, N + 1), window, out, arg)
+    if window == 1:
+        arg[:] = np.arange(M)
+    return out, arg
 
 
 def min_clearance(angle: np.ndarray, centre: np.ndarray, link_length, link_width) -> np.ndarray:

@@ -25,10 +25,10 @@ from .._validate import check_int
 from ..gaits.base import phase_grid
 from .._validate import InputError
 from ..robot import Robot, joint_limit_margin, self_collision_clearance
-from ._clearance_kernel import HAVE_NUMBA, min_clearance_theta
+from ._clearance_kernel import HAVE_NUMBA, min_clearance_theta, window_min_clearance_theta
 from .shape_space import get_space, space_grid, sub_space_angles
 
-__all__ = ["clearance", "phase_margins", "refined_min", "zoom_minima", "GaitMargins", "gait_margins",
+__all__ = ["clearance", "window_clearance", "phase_margins", "refined_min", "zoom_minima", "GaitMargins", "gait_margins",
            "FeasibilityMap", "feasibility_map"]
 
 
@@ -49,6 +49,38 @@ def clearance(theta, robot: Robot) -> np.ndarray:
     if theta.shape[-1] != robot.n_joints:
         raise InputError(f"theta: last axis has {theta.shape[-1]} joints, robot has {robot.n_joints}")
     return min_clearance_theta(theta, robot.lengths, robot.widths)
+
+
+def window_clearance(theta, robot: Robot, window: int) -> tuple[np.ndarray, np.ndarray]:
+    """The minimum of :func:`clearance` over each run of ``window`` consecutive shapes of ``theta``
+    (T, N) (T a multiple of ``window``) and the index of the run's first minimizing shape, the same
+    numbers as ``c.reshape(-1, window).min(-1)`` and ``argmin`` (compiled: each shape is started
+    from its run's minimum so far, so most link pairs are skipped).
+
+    Parameters
+    ----------
+    theta : ndarray, shape (T, N)
+        Joint angles (rad).
+    robot : Robot
+        The robot (link lengths and widths).
+    window : int
+        Shapes per run, a divisor of T.
+
+    Returns
+    -------
+    minimum : ndarray, shape (T // window,)
+        Clearance (m).
+    index : ndarray of int, shape (T // window,)
+        Index into ``theta`` of the first shape of each run that has the minimum.
+    """
+    theta = np.asarray(theta, dtype=float)
+    if theta.ndim != 2 or theta.shape[-1] != robot.n_joints:
+        raise InputError(f"theta: expected shape (T, {robot.n_joints}), got {theta.shape}")
+    if not HAVE_NUMBA:  # pragma: no cover
+        c = self_collision_clearance(theta, robot).reshape(-1, window)
+        k = c.argmin(-1)
+        return c.min(-1), k + window * np.arange(len(k))
+    return window_min_clearance_theta(theta, window, robot.lengths, robot.widths)
 
 
 def phase_margins(theta, robot: Robot):
