@@ -184,3 +184,69 @@ def test_rotation_gradient_with_a_direction_along_the_rate_only():
 
     fd = richardson(rot, np.zeros(1))[0]
     assert ok and abs(g[0] - fd[0]) <= 1e-6 * abs(g[0])
+
+
+def _numpy_angle_jacobian(fam, x, tau):
+    """The two-wave angles, rates and their derivatives written out with numpy (the form the
+    compiled kernel replaced)."""
+    from omegaturn.gaits.two_wave import joint_phases
+    a, g, phf, Ao, pho, psi = map(float, x)
+    tau = np.asarray(tau, dtype=float)[:, None]
+    pf, po = tau + psi + joint_phases(fam.n_joints, fam.k_f), tau + joint_phases(fam.n_joints, fam.k_o)
+    Sf, Cf, So, Co = np.sin(pf), np.cos(pf), np.sin(po), np.cos(po)
+    su, cu, so, co = np.sin(tau + psi + phf), np.cos(tau + psi + phf), np.sin(tau + pho), np.cos(tau + pho)
+    Af, dAf, Am, dAm = a * (g + su), a * cu, Ao * (1 + so), Ao * co
+    J = np.stack([(g + su) * Sf, a * Sf, a * cu * Sf, (1 + so) * So, Ao * co * So, dAf * Sf + Af * Cf])
+    dJ = np.stack([cu * Sf + (g + su) * Cf, a * Cf, -a * su * Sf + a * cu * Cf, co * So + (1 + so) * Co,
+                   -Ao * so * So + Ao * co * Co, -a * su * Sf + 2 * dAf * Cf - Af * Sf])
+    return Af * Sf + Am * So, dAf * Sf + Af * Cf + dAm * So + Am * Co, J, dJ
+
+
+@pytest.mark.parametrize("n_joints,k_f,k_o", [(8, 1.5, 1.0), (5, 0.5, 2.0)])
+def test_compiled_two_wave_jacobian_is_the_numpy_one(n_joints, k_f, k_o):
+    # The compiled kernel does numpy's operations in numpy's order: the same numbers up to the
+    # last bit of sin/cos (1e-15 rad; bit for bit where numpy's sin is the C library's); the
+    # angles alone and the Jacobian at chosen phases are the full call's, bit for bit.
+    pr = problem(n_joints, k_f, k_o)
+    rng = np.random.default_rng(n_joints)
+    tau = np.concatenate([phase_grid(64), rng.uniform(0, 2 * np.pi, 5)])
+    for _ in range(5):
+        x = rng.uniform(pr.family.box[:, 0], pr.family.box[:, 1])
+        got = pr.family.angle_jacobian(x, tau)
+        for a, b in zip(got, _numpy_angle_jacobian(pr.family, x, tau)):
+            assert a.shape == b.shape and np.abs(a - b).max() <= 1e-14 * max(1.0, np.abs(b).max())
+        th, _, J, _ = pr.family.angle_jacobian(x, tau, rates=False)
+        assert np.array_equal(th, got[0]) and np.array_equal(J, got[2])
+        assert np.array_equal(pr.family.shape_angles(x, tau), th)
+        rows = rng.integers(0, len(tau), 20)
+        assert np.array_equal(pr.family.jacobian_at(x, tau, rows), J[:, rows])
+
+
+def test_forward_mode_force_derivatives_equal_the_complex_step():
+    # Two exact ways to the same derivatives of the links' force and torque: forward mode (the
+    # default) and the complex step; they differ by rounding only (measured 5e-15 of the largest).
+    from omegaturn.quasistatic import _coulomb_links
+    from omegaturn.quasistatic._coulomb_links_grad import direction_derivatives
+    from omegaturn.quasistatic.settings import GRAVITY
+    for n_joints in (8, 5):
+        pr = problem(n_joints)
+        robot, solver = pr.robot, pr.solver
+        L, m = robot.link_length_m, robot.masses
+        rng = np.random.default_rng(n_joints)
+        for k in range(4):
+            x = rng.uniform(pr.family.sample_box[:, 0], pr.family.sample_box[:, 1])
+            if k == 0:
+                x[[0, 3]] = 0.0  # the straight body: still steps, zero derivatives
+            th, dth, J, dJ = pr.family.angle_jacobian(x, phase_grid(32, midpoints=True))
+            el = _coulomb_links.link_elements(th, dth, link_length=L, masses=m, gravity=GRAVITY)
+            xi, _ = _coulomb_links.solve_links(*el, link_length=L, stages=solver.eps_stages, tol=solver.tol,
+                                               max_iter=solver.max_iter)
+            kw = dict(link_length=L, masses=m, gravity=GRAVITY, xi=xi, eps_rel=solver.eps_stages[-1], step=1e-30)
+            fwd, s1 = direction_derivatives(th, dth, J, dJ, method="forward", **kw)
+            cs, s2 = direction_derivatives(th, dth, J, dJ, method="complex", **kw)
+            assert np.allclose(s1, s2, rtol=1e-15, atol=0)
+            assert np.abs(fwd - cs).max() <= 1e-13 * max(np.abs(cs).max(), 1e-300)
+            if k == 0:
+                assert not np.any(fwd)
+    with pytest.raises(ValueError):
+        direction_derivatives(th, dth, J, dJ, method="dual", **kw)

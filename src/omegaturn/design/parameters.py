@@ -30,6 +30,7 @@ from ..gaits import Offset, TwoWave
 from ..gaits.base import Gait
 from ..gaits.two_wave import fixed_wave_terms, joint_phases, two_wave_angles
 from ..robot import Robot
+from ._two_wave_kernel import two_wave_jacobian
 
 __all__ = ["GaitFamily", "TwoWaveFamily", "OffsetFamily", "CallableFamily", "FAMILIES",
            "TWO_WAVE_PARAMS", "two_wave_bounds"]
@@ -177,6 +178,20 @@ class GaitFamily:
         """
         return self.gait(np.asarray(x, dtype=float)).angles_and_rates(tau)[0]
 
+    def jacobian_at(self, x, tau, rows) -> np.ndarray:
+        """:meth:`angle_jacobian`'s ``J`` (D, R, N) at the phases ``tau[rows]`` only.
+
+        Parameters
+        ----------
+        x : array_like
+            Parameter vector, shape (D,) (SI units: rad for angles).
+        tau : array_like
+            Phases, shape (T,) (rad).
+        rows : array_like of int
+            Indices into ``tau``, shape (R,).
+        """
+        return self.angle_jacobian(x, np.asarray(tau, dtype=float)[np.asarray(rows, dtype=int)], rates=False)[2]
+
     def angle_jacobian(self, x, tau, *, rates: bool = True):
         """Joint angles and rates (T, N) at ``tau`` and their derivatives (D, T, N) with respect to
         ``x``: central differences of the gait's angles (geometry only, step ``ANGLE_FD_STEP``,
@@ -319,10 +334,24 @@ class TwoWaveFamily(GaitFamily):
         x : (6,) array_like, the parameters (:data:`TWO_WAVE_PARAMS`, rad)
         tau : (T,) array_like, phases (rad)
         """
-        a, g, phf, Ao, pho, psi = map(float, x)
-        tau = np.asarray(tau, dtype=float)[:, None]
-        jf, So, _ = fixed_wave_terms(self.n_joints, self.k_f, self.k_o, tau)
-        return a * (g + np.sin(tau + psi + phf)) * np.sin(tau + psi + jf) + Ao * (1 + np.sin(tau + pho)) * So
+        return self._compiled(x, tau, jacobian=False)[0]
+
+    def jacobian_at(self, x, tau, rows) -> np.ndarray:
+        """:meth:`angle_jacobian`'s ``J`` at the phases ``tau[rows]`` only (the same numbers).
+
+        Parameters
+        ----------
+        x : (6,) array_like, the parameters (:data:`TWO_WAVE_PARAMS`, rad)
+        tau : (T,) array_like, phases (rad)
+        rows : (R,) array_like of int, indices into ``tau``
+        """
+        return self._compiled(x, tau, rows=rows, theta=False)[1]
+
+    def _compiled(self, x, tau, **kw):
+        """:func:`._two_wave_kernel.two_wave_jacobian` with the cached omega-wave terms of ``tau``."""
+        tau = np.asarray(tau, dtype=float)
+        jf, So, Co = fixed_wave_terms(self.n_joints, self.k_f, self.k_o, tau[:, None])
+        return two_wave_jacobian(x, tau, jf, So, Co, **kw)
 
     def angle_jacobian(self, x, tau, *, rates: bool = True):
         """Joint angles, phase rates and their exact derivatives with respect to ``x``.
@@ -345,35 +374,8 @@ class TwoWaveFamily(GaitFamily):
         -------
         theta, dtheta : (T, N); J, dJ : (6, T, N) d theta / dx and d theta' / dx.
         """
-        a, g, phf, Ao, pho, psi = map(float, x)
-        tau = np.asarray(tau, dtype=float)[:, None]
-        jf, So, Co = fixed_wave_terms(self.n_joints, self.k_f, self.k_o, tau)
-        pf = tau + psi + jf
-        Sf, Cf = np.sin(pf), np.cos(pf)
-        uf, uo = tau + psi + phf, tau + pho
-        su, cu, so, co = np.sin(uf), np.cos(uf), np.sin(uo), np.cos(uo)
-        gs, dAf, os_, dAm = g + su, a * cu, 1 + so, Ao * co
-        Af, Am = a * gs, Ao * os_
-        theta = Af * Sf + Am * So
-        J = np.empty((6,) + theta.shape)
-        np.multiply(gs, Sf, out=J[0])
-        np.multiply(a, Sf, out=J[1])
-        np.multiply(dAf, Sf, out=J[2])
-        np.multiply(os_, So, out=J[3])
-        np.multiply(dAm, So, out=J[4])
-        np.add(dAf * Sf, Af * Cf, out=J[5])
-        if not rates:
-            return theta, None, J, None
-        d2Af = -a * su
-        dtheta = J[5] + dAm * So + Am * Co
-        dJ = np.empty_like(J)
-        np.add(cu * Sf, gs * Cf, out=dJ[0])
-        np.multiply(a, Cf, out=dJ[1])
-        np.add(-a * su * Sf, dAf * Cf, out=dJ[2])
-        np.add(co * So, os_ * Co, out=dJ[3])
-        np.add(-Ao * so * So, dAm * Co, out=dJ[4])
-        np.subtract(d2Af * Sf + 2 * dAf * Cf, Af * Sf, out=dJ[5])
-        return theta, dtheta, J, dJ
+        th, J, dth, dJ = self._compiled(x, tau, rates=rates)  # as written above, compiled
+        return th, dth, J, dJ
 
     def angles(self, gaits, tau) -> np.ndarray:
         """Two-wave gaits in one vectorized evaluation of :func:`omegaturn.gaits.two_wave.two_wave_angles`.

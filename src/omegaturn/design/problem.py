@@ -214,7 +214,7 @@ class Problem:
         cl = np.concatenate([cw, clearance(theta[Td:], self.robot)])
         # The Jacobian at the phases that set the constraints only (the same numbers as its rows
         # at every phase: elementwise in the phase).
-        _, _, J, _ = self.family.angle_jacobian(x, tau[np.concatenate([kj, kc])], rates=False)
+        J = self.family.jacobian_at(x, tau, np.concatenate([kj, kc]))
         Jj, Jc = J[:, :len(kj)], J[:, len(kj):]
         i = _binding_joint(theta[kj], self.robot)
         gj = -np.sign(theta[kj, i])[:, None] * Jj[:, np.arange(len(kj)), i].T  # (W+E, D)
