@@ -162,10 +162,17 @@ def _shape_clearance(cen, ca, sa, hl, hw, R, prev, best, sx, sy, cxA, cyA, cxB, 
                 continue
             dx = cen[j, 0] - cen[i, 0]
             dy = cen[j, 1] - cen[i, 1]
-            d = math.sqrt(dx * dx + dy * dy)
+            d2 = dx * dx + dy * dy
+            # The circumscribed circles apart (d > R_i + R_j) by more than ``best``: skipped. Compared
+            # squared, no square root, with a margin far above rounding so that no pair that could
+            # go below ``best`` is skipped (a pair the original d - R2 >= best test skipped may be
+            # measured: the minimum is the same).
             R2 = R[i] + R[j]
-            if d >= R2 and d - R2 >= best:
-                continue
+            m = R2 * (1.0 + 1e-9)
+            if d2 >= m * m:
+                lim = m + best
+                if lim <= 0.0 or d2 >= lim * lim:
+                    continue
             c = _pair_clearance(cen[i, 0], cen[i, 1], cen[j, 0], cen[j, 1], hl[i], hw[i], hl[j], hw[j],
                                 ca[i], sa[i], ca[j], sa[j], dx, dy, best, sx, sy, cxA, cyA, cxB, cyB, ux, uy)
             if c < best:
