@@ -52,12 +52,12 @@ def _kernel(x, tau, rows, jf, So, Co, theta, dtheta, J, dJ, want_theta, want_J, 
         for i in range(N):
             pf = tp + jf[i]
             Sf = math.sin(pf)
-            Cf = math.cos(pf)
             s_o = So[k, i]
             if want_theta:
                 theta[r, i] = Af * Sf + Am * s_o
             if not (want_J or want_rates):
                 continue
+            Cf = math.cos(pf)
             J5 = dAf * Sf + Af * Cf
             if want_J:
                 J[0, r, i] = gs * Sf
