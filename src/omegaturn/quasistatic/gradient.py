@@ -21,13 +21,14 @@ rotations (:mod:`.se2`), the rotation per cycle ``R = h sum_k omega_k`` (``h = 2
 
 one 3x3 solve per step (an adjoint pass): no extra simulation. ``dg/dp = dg/dq dq/dp`` (through the
 link elements in the mean frame, eq. (1) and the chain kinematics, *and* the smoothing speed, which
-depends on the shape) is evaluated by the complex step, and ``H`` by the kernel's closed forms
-(:func:`._coulomb_links.hessians`, the Newton Hessian; equal to the complex step's to 5e-16
-relative, measured when it replaced three complex directions): the closed-form link integrals
-are written once more for complex arguments (compiled, :mod:`._coulomb_links_grad`) (every function used, sqrt, log, cos,
-sin, is analytic; branches are chosen on real parts, as the kernel chooses them), so
-``Im g(q + i h dq) / h`` is the directional derivative to rounding (no truncation error, for
-``h = 1e-30``). The result is the exact derivative of the discretized, smoothed model the
+depends on the shape) is evaluated by forward-mode differentiation of the closed-form link
+integrals (compiled, :mod:`._coulomb_links_grad`: each step's values once, the P directions'
+tangents alongside, branches chosen as the kernel chooses them), and ``H`` by the kernel's closed
+forms (:func:`._coulomb_links.hessians`, the Newton Hessian; equal to the complex step's to 5e-16
+relative, measured when it replaced three complex directions). The same module keeps the complex
+step (the integrals written for complex arguments, ``Im g(q + i h dq) / h`` with ``h = 1e-30``;
+``method="complex"``), the former default: the two agree to 5e-15 of the largest derivative
+(``tests/test_gradient.py``), and forward mode takes about 0.4 of its time. The result is the exact derivative of the discretized, smoothed model the
 simulator solves, up to the solver's residual (its effect on the derivative is of the order of the
 residual relative to the curvature, 1e-8 relative at the default ``tol``).
 
