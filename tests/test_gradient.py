@@ -250,3 +250,20 @@ def test_forward_mode_force_derivatives_equal_the_complex_step():
                 assert not np.any(fwd)
     with pytest.raises(ValueError):
         direction_derivatives(th, dth, J, dJ, method="dual", **kw)
+
+
+def test_gradients_asked_for_later_are_the_same_numbers():
+    # The local runs solve at every point and differentiate only where SLSQP asks (not at a line
+    # search's points): the deferred gradient and Jacobian are the eager ones, bit for bit, and a
+    # deferred point counts once.
+    pr = problem(phase_samples=32)
+    x = np.array([0.7, 0.3, 1.1, 0.5, -0.4, 2.2])
+    extra = np.array([0.3, 2.0])
+    t = Tally()
+    rot, ok, g = pr.rotation_and_gradient_later(x, t)
+    assert t.n == 1
+    r2, g2, ok2 = pr.rotation_and_gradient(x, Tally())
+    assert (rot, ok) == (r2, ok2) and np.array_equal(g(), g2)
+    c, J = pr.constraints_and_jacobian_later(x, extra, far=0.5)
+    c2, J2 = pr.constraints_and_jacobian(x, extra, far=0.5)
+    assert np.array_equal(c, c2) and np.array_equal(J(), J2)

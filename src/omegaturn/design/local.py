@@ -74,17 +74,18 @@ def _slsqp(problem: Problem, x0, sign: float, tau, best: dict, trace: list, tall
     lo, hi = bounds[:, 0], bounds[:, 1]
     cache: dict[bytes, tuple] = {}
     grads: dict[bytes, tuple] = {}
+    later: dict[bytes, tuple] = {}  # exact gradients not yet asked for
     exact = problem.use_exact_gradient
 
     def point(x):
         key = np.asarray(x, dtype=float).tobytes()
-        if key not in cache and exact:  # value and exact gradients together: one solve
-            rot, g, ok = problem.rotation_and_gradient(x, tally)
+        if key not in cache and exact:  # one solve; its exact gradients when SLSQP asks (not in line searches)
+            rot, ok, g = problem.rotation_and_gradient_later(x, tally)
             if not ok:
                 raise Failure(f"force balance did not converge at a candidate (x = {np.round(x, 4).tolist()})")
-            c, J = problem.constraints_and_jacobian(x, tau, far=FAR_CLEARANCE)
+            c, J = problem.constraints_and_jacobian_later(x, tau, far=FAR_CLEARANCE)
             f = sign * rot
-            cache[key], grads[key] = (f, c), (sign * g, J)
+            cache[key], later[key] = (f, c), (g, J)
             if c.min() >= 0 and f > best["f"]:
                 best["x"], best["f"] = np.array(x, dtype=float), f
         if key not in cache:
@@ -103,6 +104,9 @@ def _slsqp(problem: Problem, x0, sign: float, tau, best: dict, trace: list, tall
         key = np.asarray(x, dtype=float).tobytes()
         if exact:
             point(x)
+            if key not in grads:
+                g, J = later.pop(key)
+                grads[key] = (sign * g(), J())
         if key not in grads:
             x = np.asarray(x, dtype=float)
             E = np.eye(D) * s.fd_step

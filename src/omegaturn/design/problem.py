@@ -27,7 +27,7 @@ from ..gaits.base import phase_grid
 from ..geometry.feasibility import clearance, gait_margins, phase_margins, window_clearance, zoom_minima
 from ..media import ForceLaw
 from ..quasistatic import SolverSettings, rotation_per_cycle
-from ..quasistatic.gradient import has_exact_gradient, rotation_gradient
+from ..quasistatic.gradient import has_exact_gradient, rotation_and_gradient_later
 from ..robot import Robot, joint_limit_margin
 from ._clearance_grad import clearance_and_gradient
 from .parameters import GaitFamily
@@ -200,6 +200,23 @@ class Problem:
         far : float or None
             Clearance (link lengths) above which a row's gradient is set to zero (see above).
         """
+        c, jacobian = self.constraints_and_jacobian_later(x, extra, far=far)
+        return c, jacobian()
+
+    def constraints_and_jacobian_later(self, x, extra=None, *, far: float | None = None):
+        """:meth:`constraints_and_jacobian` in two steps: the constraints (2 (W + E),) now, and a
+        callable that returns their Jacobian (the same numbers) when asked for (a line search's
+        points never need it).
+
+        Parameters
+        ----------
+        x : array_like
+            Parameter vector, shape (D,) (SI units: rad for angles).
+        extra : array_like or None
+            E extra phases (rad), as in :meth:`constraints`.
+        far : float or None
+            Clearance (link lengths) above which a row's gradient is set to zero.
+        """
         x = np.asarray(x, dtype=float)
         extra = np.zeros(0) if extra is None else np.asarray(extra, dtype=float)
         tau_c = self.tau_c
@@ -212,20 +229,23 @@ class Problem:
         cw, kw = window_clearance(theta[:Td], self.robot, Td // W)  # window minima and where
         kc = np.concatenate([kw, rest])
         cl = np.concatenate([cw, clearance(theta[Td:], self.robot)])
-        # The Jacobian at the phases that set the constraints only (the same numbers as its rows
-        # at every phase: elementwise in the phase).
-        J = self.family.jacobian_at(x, tau, np.concatenate([kj, kc]))
-        Jj, Jc = J[:, :len(kj)], J[:, len(kj):]
-        i = _binding_joint(theta[kj], self.robot)
-        gj = -np.sign(theta[kj, i])[:, None] * Jj[:, np.arange(len(kj)), i].T  # (W+E, D)
         s = self.optimizer
         cc = (cl - s.min_clearance_m - SAFETY_M) / self.robot.link_length_m
-        near = np.ones(len(kc), dtype=bool) if far is None else cc <= far
-        dc = clearance_gradient(theta[kc[near]], self.robot)  # (M, N)
-        gc = np.zeros((len(kc), J.shape[0]))
-        gc[near] = np.einsum("mn,dmn->md", dc, Jc[:, near, :])
-        c = np.concatenate([jm[kj] - s.min_joint_margin - SAFETY_RAD, cc])
-        return c, np.concatenate([gj, gc / self.robot.link_length_m])
+
+        def jacobian():
+            # At the phases that set the constraints only (the same numbers as the Jacobian's rows
+            # at every phase: elementwise in the phase).
+            J = self.family.jacobian_at(x, tau, np.concatenate([kj, kc]))
+            Jj, Jc = J[:, :len(kj)], J[:, len(kj):]
+            i = _binding_joint(theta[kj], self.robot)
+            gj = -np.sign(theta[kj, i])[:, None] * Jj[:, np.arange(len(kj)), i].T  # (W+E, D)
+            near = np.ones(len(kc), dtype=bool) if far is None else cc <= far
+            dc = clearance_gradient(theta[kc[near]], self.robot)  # (M, N)
+            gc = np.zeros((len(kc), J.shape[0]))
+            gc[near] = np.einsum("mn,dmn->md", dc, Jc[:, near, :])
+            return np.concatenate([gj, gc / self.robot.link_length_m])
+
+        return np.concatenate([jm[kj] - s.min_joint_margin - SAFETY_RAD, cc]), jacobian
 
     @property
     def exact_gradient(self) -> bool:
@@ -254,6 +274,20 @@ class Problem:
         tally : Tally
             Counter of simulated gaits, updated in place.
         """
+        rot, ok, gradient = self.rotation_and_gradient_later(x, tally)
+        return rot, gradient(), ok
+
+    def rotation_and_gradient_later(self, x, tally: Tally):
+        """:meth:`rotation_and_gradient` in two steps: (rotation, convergence, a callable that
+        returns the gradient, the same numbers, when asked for); counted in ``tally`` as one gait.
+
+        Parameters
+        ----------
+        x : array_like
+            Parameter vector, shape (D,) (SI units: rad for angles).
+        tally : Tally
+            Counter of simulated gaits, updated in place.
+        """
         tally.n += 1
         x = np.asarray(x, dtype=float)
         try:
@@ -261,7 +295,8 @@ class Problem:
         except InputError as e:
             raise Failure(f"a candidate is not a valid gait: {e}") from None
         th, dth, J, dJ = self.family.angle_jacobian(x, _grid(self.solver.n_steps, True))
-        return rotation_gradient(th, dth, J, dJ, self.robot, self.solver)
+        rot, ok, gradient = rotation_and_gradient_later(th, dth, self.robot, self.solver)
+        return rot, ok, lambda: gradient(J, dJ)
 
     def rotation(self, gaits, tally: Tally) -> tuple[np.ndarray, np.ndarray]:
         """Rotation per cycle (K,) rad and convergence flags (K,) of ``gaits``; counted in ``tally``.

@@ -58,7 +58,7 @@ from .balance import ISOTROPIC_COULOMB, have_numba
 from .scaling import power_of_two_inverse
 from .settings import GRAVITY, SolverSettings
 
-__all__ = ["rotation_gradient", "has_exact_gradient", "COMPLEX_STEP"]
+__all__ = ["rotation_gradient", "rotation_and_gradient_later", "has_exact_gradient", "COMPLEX_STEP"]
 
 #: Complex step (relative to order-one inputs): far below any truncation, far above underflow.
 COMPLEX_STEP = 1e-30
@@ -104,6 +104,27 @@ def rotation_gradient(theta, dtheta, theta_jac, dtheta_jac, robot: Robot, solver
     rotation : float (rad); gradient : (P,) rad per unit parameter; converged : bool (every step's
     relative residual <= ``solver.tol``).
     """
+    rot, converged, gradient = rotation_and_gradient_later(theta, dtheta, robot, solver)
+    return rot, gradient(theta_jac, dtheta_jac), converged
+
+
+def rotation_and_gradient_later(theta, dtheta, robot: Robot, solver: SolverSettings):
+    """:func:`rotation_gradient` in two steps: the solve now, the derivatives when asked for.
+
+    Parameters
+    ----------
+    theta, dtheta : (T, N) joint angles (rad) and phase rates at the ``T = solver.n_steps`` step
+        midpoints.
+    robot : Robot
+    solver : SolverSettings
+        Must admit the exact path (:func:`has_exact_gradient` with isotropic Coulomb).
+
+    Returns
+    -------
+    rotation : float (rad); converged : bool; gradient : callable ``(theta_jac, dtheta_jac) ->
+    (P,)``, the derivatives along (P, T, N) directions (the same numbers as :func:`rotation_gradient`;
+    a line search's points never need them).
+    """
     from . import _coulomb_links
     from .simulation import POLISH_FAST_PATH  # the same as rotation_per_cycle's
     theta = np.asarray(theta, dtype=float)
@@ -119,15 +140,18 @@ def rotation_gradient(theta, dtheta, theta_jac, dtheta_jac, robot: Robot, solver
     h = 2 * np.pi / T
     rot = float(xi[:, 2].sum() * h)
     converged = bool(np.all(res <= solver.tol))
-    from ._coulomb_links_grad import direction_derivatives
-    dg, _ = direction_derivatives(theta, dtheta, theta_jac, dtheta_jac, link_length=L, masses=masses,
-                                  gravity=GRAVITY, xi=xi, eps_rel=solver.eps_stages[-1],
-                                  step=COMPLEX_STEP)  # (P, T, 3)
-    H = _coulomb_links.hessians(*elements, xi, link_length=L,
-                                eps_rel=solver.eps_stages[-1])  # (T, 3, 3): d g / d xi, closed form
-    still = np.all(xi == 0.0, -1)  # the kernel's steps without shape change: xi = 0, no derivative
-    H[still] = np.eye(3)
-    lam = np.linalg.solve(H, np.broadcast_to(np.array([0.0, 0.0, 1.0]), (T, 3))[..., None])[..., 0]
-    dg[:, still] = 0.0
-    grad = -h * np.einsum("ptk,tk->p", dg, lam)
-    return rot, grad, converged
+
+    def gradient(theta_jac, dtheta_jac):
+        from ._coulomb_links_grad import direction_derivatives
+        dg, _ = direction_derivatives(theta, dtheta, theta_jac, dtheta_jac, link_length=L, masses=masses,
+                                      gravity=GRAVITY, xi=xi, eps_rel=solver.eps_stages[-1],
+                                      step=COMPLEX_STEP)  # (P, T, 3)
+        H = _coulomb_links.hessians(*elements, xi, link_length=L,
+                                    eps_rel=solver.eps_stages[-1])  # (T, 3, 3): d g / d xi, closed form
+        still = np.all(xi == 0.0, -1)  # the kernel's steps without shape change: xi = 0, no derivative
+        H[still] = np.eye(3)
+        lam = np.linalg.solve(H, np.broadcast_to(np.array([0.0, 0.0, 1.0]), (T, 3))[..., None])[..., 0]
+        dg[:, still] = 0.0
+        return -h * np.einsum("ptk,tk->p", dg, lam)
+
+    return rot, converged, gradient
