@@ -101,7 +101,9 @@ def _pair_clearance(cix, ciy, cjx, cjy, hla, hwa, hlb, hwb, ta_x, ta_y, tb_x, tb
         cxB[k] = cjx + sx[k] * hlb * tb_x + sy[k] * hwb * (-tb_y)
         cyB[k] = cjy + sx[k] * hlb * tb_y + sy[k] * hwb * tb_x
     # The smallest vertex-to-edge distance, as closest_on_segment computes each one, taken over the squared
-    # distances with one square root at the end (sqrt is monotone: the same number).
+    # distances with one square root at the end (sqrt is monotone: the same number); the projection
+    # divided only where it is not clamped (num <= 0 gives s = 0 and num >= den s = 1 there too, up
+    # to a signed zero that moves no point).
     c2 = np.inf
     for e in range(4):
         e1 = (e + 1) % 4
@@ -116,21 +118,15 @@ def _pair_clearance(cix, ciy, cjx, cjy, hla, hwa, hlb, hwb, ta_x, ta_y, tb_x, tb
         if da < 1e-300:
             da = 1e-300
         for k in range(4):
-            s = ((cxA[k] - cxB[e]) * bx + (cyA[k] - cyB[e]) * by) / db  # vertex of a, edge of b
-            if s < 0.0:
-                s = 0.0
-            elif s > 1.0:
-                s = 1.0
+            s = (cxA[k] - cxB[e]) * bx + (cyA[k] - cyB[e]) * by  # vertex of a, edge of b
+            s = 0.0 if s <= 0.0 else (1.0 if s >= db else s / db)  # clamped as closest_on_segment
             ex = cxA[k] - (cxB[e] + s * bx)
             ey = cyA[k] - (cyB[e] + s * by)
             v = ex * ex + ey * ey
             if v < c2:
                 c2 = v
-            s = ((cxB[k] - cxA[e]) * ax + (cyB[k] - cyA[e]) * ay) / da  # vertex of b, edge of a
-            if s < 0.0:
-                s = 0.0
-            elif s > 1.0:
-                s = 1.0
+            s = (cxB[k] - cxA[e]) * ax + (cyB[k] - cyA[e]) * ay  # vertex of b, edge of a
+            s = 0.0 if s <= 0.0 else (1.0 if s >= da else s / da)
             ex = cxB[k] - (cxA[e] + s * ax)
             ey = cyB[k] - (cyA[e] + s * ay)
             v = ex * ex + ey * ey
