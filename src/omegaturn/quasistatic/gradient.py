@@ -121,8 +121,8 @@ def rotation_and_gradient_later(theta, dtheta, robot: Robot, solver: SolverSetti
 
     Returns
     -------
-    rotation : float (rad); converged : bool; gradient : callable ``(theta_jac, dtheta_jac) ->
-    (P,)``, the derivatives along (P, T, N) directions (the same numbers as :func:`rotation_gradient`;
+    rotation : float (rad); converged : bool; gradient : callable, which maps ``theta_jac`` and
+    ``dtheta_jac`` (P, T, N) to the derivatives (P,) (the same numbers as :func:`rotation_gradient`;
     a line search's points never need them).
     """
     from . import _coulomb_links
