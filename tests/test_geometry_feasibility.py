@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from omegaturn import Robot, TwoWave
-from omegaturn.geometry.feasibility import (clearance, feasibility_map, gait_margins, refined_min)
+from omegaturn.geometry.feasibility import (clearance, feasibility_map, gait_margins, refined_min,
+                                            window_clearance)
 from omegaturn.geometry.shape_space import SPACES, sub_space_angles
 from omegaturn.robot import self_collision_clearance
 
@@ -23,6 +24,42 @@ def test_compiled_clearance_equals_robot_function(n):
     assert (ref < 0).any() and (ref > 0).any()
     assert np.allclose(clearance(theta, robot), ref, atol=1e-12, rtol=0)
 
+
+
+def test_compiled_clearance_does_not_depend_on_the_shape_order():
+    # The kernel starts each shape with the previous shape's closest pair and skips pairs by lower
+    # bounds: that may change which pairs it measures, never the minimum. Each shape alone (no
+    # previous pair) and in a gait's phase order, reversed and shuffled: the same numbers, bit
+    # for bit, penetrating shapes included.
+    rng = np.random.default_rng(3)
+    robot = Robot(n_joints=8, link_width_m=0.06)
+    theta = np.concatenate([GAIT.angles(np.linspace(0, 2 * np.pi, 200, endpoint=False)),
+                            (3 * GAIT.angles(np.linspace(0, 2 * np.pi, 50, endpoint=False))).clip(-2.9, 2.9),
+                            rng.uniform(-2.6, 2.6, size=(200, 8))])
+    alone = np.array([clearance(t[None], robot)[0] for t in theta])
+    assert (alone < 0).any() and (alone > 0).any()
+    assert np.array_equal(clearance(theta, robot), alone)
+    assert np.array_equal(clearance(theta[::-1], robot)[::-1], alone)
+    p = rng.permutation(len(theta))
+    assert np.array_equal(clearance(theta[p], robot), alone[p])
+
+
+@pytest.mark.parametrize("window", [1, 4, 8])
+def test_window_clearance_is_the_window_minimum_and_first_argmin(window):
+    # The windowed kernel starts each shape from its window's minimum so far and skips pairs that
+    # cannot go below it: the same minimum, bit for bit, and numpy's argmin (the first of equal
+    # values: a window of identical shapes points at its first).
+    rng = np.random.default_rng(window)
+    robot = Robot(n_joints=8, link_width_m=0.06)
+    theta = np.concatenate([GAIT.angles(np.linspace(0, 2 * np.pi, 256, endpoint=False)),
+                            np.repeat(GAIT.angles(np.array([0.7, 2.0])), 8, axis=0),
+                            rng.uniform(-2.6, 2.6, size=(64, 8))])
+    c = clearance(theta, robot).reshape(-1, window)
+    m, k = window_clearance(theta, robot, window)
+    assert np.array_equal(m, c.min(-1))
+    assert np.array_equal(k, c.argmin(-1) + window * np.arange(len(c)))
+    with pytest.raises(ValueError):
+        window_clearance(theta[:-1], robot, 8 if window == 1 else window)
 
 @pytest.mark.parametrize("space", SPACES)
 def test_map_against_brute_force(space):

@@ -28,8 +28,9 @@ from .._registry import Registry
 from .._validate import InputError, check_int, check_real
 from ..gaits import Offset, TwoWave
 from ..gaits.base import Gait
-from ..gaits.two_wave import joint_phases, two_wave_angles
+from ..gaits.two_wave import fixed_wave_terms, joint_phases, two_wave_angles
 from ..robot import Robot
+from ._two_wave_kernel import two_wave_jacobian
 
 __all__ = ["GaitFamily", "TwoWaveFamily", "OffsetFamily", "CallableFamily", "FAMILIES",
            "TWO_WAVE_PARAMS", "two_wave_bounds"]
@@ -116,6 +117,17 @@ class GaitFamily:
         """
         return np.stack([g.angles(tau) for g in gaits])
 
+    def check(self, x) -> None:
+        """Raise :class:`~omegaturn._validate.InputError` where ``x`` is not a valid gait of this
+        family, as :meth:`gait` does (the default builds the gait; families override it cheaply).
+
+        Parameters
+        ----------
+        x : array_like
+            Parameter vector, shape (D,) (SI units: rad for angles).
+        """
+        self.gait(x)
+
     def neutral(self, x) -> np.ndarray | None:
         """The neutral point of ``x``: the ``AMPLITUDES`` set to zero (a straight body).
 
@@ -152,6 +164,33 @@ class GaitFamily:
             A gait of this family.
         """
         return np.array([float(getattr(gait, n)) for n in self.names])
+
+    def shape_angles(self, x, tau) -> np.ndarray:
+        """Joint angles (T, N) of ``gait(x)`` at the phases ``tau`` (T,), the same numbers as
+        :meth:`angle_jacobian`'s.
+
+        Parameters
+        ----------
+        x : array_like
+            Parameter vector, shape (D,) (SI units: rad for angles).
+        tau : array_like
+            Phases, shape (T,) (rad).
+        """
+        return self.gait(np.asarray(x, dtype=float)).angles_and_rates(tau)[0]
+
+    def jacobian_at(self, x, tau, rows) -> np.ndarray:
+        """:meth:`angle_jacobian`'s ``J`` (D, R, N) at the phases ``tau[rows]`` only.
+
+        Parameters
+        ----------
+        x : array_like
+            Parameter vector, shape (D,) (SI units: rad for angles).
+        tau : array_like
+            Phases, shape (T,) (rad).
+        rows : array_like of int
+            Indices into ``tau``, shape (R,).
+        """
+        return self.angle_jacobian(x, np.asarray(tau, dtype=float)[np.asarray(rows, dtype=int)], rates=False)[2]
 
     def angle_jacobian(self, x, tau, *, rates: bool = True):
         """Joint angles and rates (T, N) at ``tau`` and their derivatives (D, T, N) with respect to
@@ -216,6 +255,10 @@ def two_wave_bounds(robot: Robot, optimizer=None):
     return search, sample
 
 
+#: Allowed ranges (2, 6) of :data:`TWO_WAVE_PARAMS` in SI units, as :class:`~omegaturn.gaits.TwoWave`
+#: validates them.
+_TWO_WAVE_RANGE = np.array([{p.name: p for p in TwoWave.PARAMS}[n].si_range for n in TWO_WAVE_PARAMS]).T
+
 @FAMILIES.register("two-wave")
 @dataclass(frozen=True)
 class TwoWaveFamily(GaitFamily):
@@ -269,6 +312,47 @@ class TwoWaveFamily(GaitFamily):
     def gait(self, x) -> TwoWave:
         return TwoWave(self.n_joints, self.k_f, self.k_o, *map(float, x))
 
+    def check(self, x) -> None:
+        """As :meth:`GaitFamily.check`: a vector of six numbers inside the ranges the gait validates
+        (:attr:`~omegaturn.gaits.base.Param.si_range`) passes without building the gait (N, k_f and
+        k_o were checked with the family); anything else gets the gait's own error.
+
+        Parameters
+        ----------
+        x : array_like
+            Parameter vector, shape (6,) (SI units: rad for angles).
+        """
+        v = np.asarray(x, dtype=float)
+        if not (v.shape == (6,) and bool(np.all((v >= _TWO_WAVE_RANGE[0]) & (v <= _TWO_WAVE_RANGE[1])))):
+            self.gait(x)
+
+    def shape_angles(self, x, tau) -> np.ndarray:
+        """Joint angles (T, N) at ``tau``: :meth:`angle_jacobian`'s, computed alone (the same numbers).
+
+        Parameters
+        ----------
+        x : (6,) array_like, the parameters (:data:`TWO_WAVE_PARAMS`, rad)
+        tau : (T,) array_like, phases (rad)
+        """
+        return self._compiled(x, tau, jacobian=False)[0]
+
+    def jacobian_at(self, x, tau, rows) -> np.ndarray:
+        """:meth:`angle_jacobian`'s ``J`` at the phases ``tau[rows]`` only (the same numbers).
+
+        Parameters
+        ----------
+        x : (6,) array_like, the parameters (:data:`TWO_WAVE_PARAMS`, rad)
+        tau : (T,) array_like, phases (rad)
+        rows : (R,) array_like of int, indices into ``tau``
+        """
+        return self._compiled(x, tau, rows=rows, theta=False)[1]
+
+    def _compiled(self, x, tau, **kw):
+        """:func:`._two_wave_kernel.two_wave_jacobian` with the cached omega-wave terms of ``tau``."""
+        tau = np.asarray(tau, dtype=float)
+        jf, So, Co = fixed_wave_terms(self.n_joints, self.k_f, self.k_o, tau[:, None])
+        return two_wave_jacobian(x, tau, jf, So, Co, **kw)
+
     def angle_jacobian(self, x, tau, *, rates: bool = True):
         """Joint angles, phase rates and their exact derivatives with respect to ``x``.
 
@@ -290,27 +374,8 @@ class TwoWaveFamily(GaitFamily):
         -------
         theta, dtheta : (T, N); J, dJ : (6, T, N) d theta / dx and d theta' / dx.
         """
-        a, g, phf, Ao, pho, psi = map(float, x)
-        tau = np.asarray(tau, dtype=float)[:, None]
-        pf = tau + psi + joint_phases(self.n_joints, self.k_f)
-        po = tau + joint_phases(self.n_joints, self.k_o)
-        Sf, Cf, So, Co = np.sin(pf), np.cos(pf), np.sin(po), np.cos(po)
-        uf, uo = tau + psi + phf, tau + pho
-        su, cu, so, co = np.sin(uf), np.cos(uf), np.sin(uo), np.cos(uo)
-        Af, dAf, d2Af = a * (g + su), a * cu, -a * su
-        Am, dAm = Ao * (1 + so), Ao * co
-        theta = Af * Sf + Am * So
-        if not rates:
-            J = np.stack([(g + su) * Sf, a * Sf, a * cu * Sf, (1 + so) * So, Ao * co * So,
-                          dAf * Sf + Af * Cf])
-            return theta, None, J, None
-        dtheta = dAf * Sf + Af * Cf + dAm * So + Am * Co
-        J = np.stack([(g + su) * Sf, a * Sf, a * cu * Sf, (1 + so) * So, Ao * co * So,
-                      dAf * Sf + Af * Cf])
-        dJ = np.stack([cu * Sf + (g + su) * Cf, a * Cf, -a * su * Sf + a * cu * Cf,
-                       co * So + (1 + so) * Co, -Ao * so * So + Ao * co * Co,
-                       d2Af * Sf + 2 * dAf * Cf - Af * Sf])
-        return theta, dtheta, J, dJ
+        th, J, dth, dJ = self._compiled(x, tau, rates=rates)  # as written above, compiled
+        return th, dth, J, dJ
 
     def angles(self, gaits, tau) -> np.ndarray:
         """Two-wave gaits in one vectorized evaluation of :func:`omegaturn.gaits.two_wave.two_wave_angles`.

@@ -17,16 +17,17 @@ Constraints at every instant are enforced in two stages:
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from .._validate import InputError
 from ..gaits.base import phase_grid
-from ..geometry.feasibility import clearance, gait_margins, phase_margins, zoom_minima
+from ..geometry.feasibility import clearance, gait_margins, phase_margins, window_clearance, zoom_minima
 from ..media import ForceLaw
 from ..quasistatic import SolverSettings, rotation_per_cycle
-from ..quasistatic.gradient import has_exact_gradient, rotation_gradient
+from ..quasistatic.gradient import has_exact_gradient, rotation_and_gradient_later
 from ..robot import Robot, joint_limit_margin
 from ._clearance_grad import clearance_and_gradient
 from .parameters import GaitFamily
@@ -66,6 +67,14 @@ def clearance_gradient(th, robot: Robot) -> np.ndarray:
         cs = clearance(np.concatenate([t[:, None, :] + E, t[:, None, :] - E], 1), robot)
         dc[pen] = (cs[:, :N] - cs[:, N:]) / (2 * h)
     return dc
+
+
+@functools.lru_cache(maxsize=16)
+def _grid(n: int, midpoints: bool) -> np.ndarray:
+    """:func:`~omegaturn.gaits.base.phase_grid`, computed once per size (read only)."""
+    g = phase_grid(n, midpoints=midpoints)
+    g.setflags(write=False)
+    return g
 
 
 def _binding_joint(theta, robot: Robot) -> np.ndarray:
@@ -118,8 +127,9 @@ class Problem:
 
     @property
     def tau_c(self) -> np.ndarray:
-        """Dense constraint grid (``phase_samples * OVERSAMPLE`` phases), grouped into windows."""
-        return phase_grid(self.optimizer.phase_samples * OVERSAMPLE)
+        """Dense constraint grid (``phase_samples * OVERSAMPLE`` phases), grouped into windows
+        (read only)."""
+        return _grid(self.optimizer.phase_samples * OVERSAMPLE, False)
 
     @property
     def windows(self) -> int:
@@ -155,12 +165,11 @@ class Problem:
         extra = np.zeros(0) if extra is None else extra
         tau_c = self.tau_c
         theta = self.family.angles(gaits, np.concatenate([tau_c, extra]))
-        jm, cl = phase_margins(theta, self.robot)
-        Td, W = len(tau_c), self.windows
-        parts = []
-        for v in (jm, cl):
-            win = v[:, :Td].reshape(len(gaits), W, Td // W).min(axis=-1)
-            parts.append(np.concatenate([win, v[:, Td:]], axis=-1))
+        K, Td, W = len(gaits), len(tau_c), self.windows
+        jm = joint_limit_margin(theta, self.robot)
+        cw = window_clearance(theta[:, :Td].reshape(K * Td, -1), self.robot, Td // W)[0].reshape(K, W)
+        parts = [np.concatenate([jm[:, :Td].reshape(K, W, Td // W).min(axis=-1), jm[:, Td:]], axis=-1),
+                 np.concatenate([cw, clearance(theta[:, Td:], self.robot)], axis=-1)]
         s = self.optimizer
         return np.concatenate([parts[0] - s.min_joint_margin - SAFETY_RAD,
                                (parts[1] - s.min_clearance_m - SAFETY_M) * (1.0 / self.robot.link_length_m)],
@@ -191,28 +200,52 @@ class Problem:
         far : float or None
             Clearance (link lengths) above which a row's gradient is set to zero (see above).
         """
+        c, jacobian = self.constraints_and_jacobian_later(x, extra, far=far)
+        return c, jacobian()
+
+    def constraints_and_jacobian_later(self, x, extra=None, *, far: float | None = None):
+        """:meth:`constraints_and_jacobian` in two steps: the constraints (2 (W + E),) now, and a
+        callable that returns their Jacobian (the same numbers) when asked for (a line search's
+        points never need it).
+
+        Parameters
+        ----------
+        x : array_like
+            Parameter vector, shape (D,) (SI units: rad for angles).
+        extra : array_like or None
+            E extra phases (rad), as in :meth:`constraints`.
+        far : float or None
+            Clearance (link lengths) above which a row's gradient is set to zero.
+        """
         x = np.asarray(x, dtype=float)
         extra = np.zeros(0) if extra is None else np.asarray(extra, dtype=float)
         tau_c = self.tau_c
         Td, W = len(tau_c), self.windows
-        theta, _, J, _ = self.family.angle_jacobian(x, np.concatenate([tau_c, extra]), rates=False)
-        jm, cl = phase_margins(theta, self.robot)
-
-        def pick(v):  # indices of the window minima, then the extra phases
-            k = v[:Td].reshape(W, Td // W).argmin(-1) + np.arange(W) * (Td // W)
-            return np.concatenate([k, Td + np.arange(len(extra))])
-
-        kj, kc = pick(jm), pick(cl)
-        i = _binding_joint(theta[kj], self.robot)
-        gj = -np.sign(theta[kj, i])[:, None] * J[:, kj, i].T  # (W+E, D)
+        tau = np.concatenate([tau_c, extra])
+        theta = self.family.shape_angles(x, tau)
+        jm = joint_limit_margin(theta, self.robot)
+        rest = Td + np.arange(len(extra))  # the extra phases, each its own constraint
+        kj = np.concatenate([jm[:Td].reshape(W, Td // W).argmin(-1) + np.arange(W) * (Td // W), rest])
+        cw, kw = window_clearance(theta[:Td], self.robot, Td // W)  # window minima and where
+        kc = np.concatenate([kw, rest])
+        cl = np.concatenate([cw, clearance(theta[Td:], self.robot)])
         s = self.optimizer
-        cc = (cl[kc] - s.min_clearance_m - SAFETY_M) / self.robot.link_length_m
-        near = np.ones(len(kc), dtype=bool) if far is None else cc <= far
-        dc = clearance_gradient(theta[kc[near]], self.robot)  # (M, N)
-        gc = np.zeros((len(kc), J.shape[0]))
-        gc[near] = np.einsum("mn,dmn->md", dc, J[:, kc[near], :])
-        c = np.concatenate([jm[kj] - s.min_joint_margin - SAFETY_RAD, cc])
-        return c, np.concatenate([gj, gc / self.robot.link_length_m])
+        cc = (cl - s.min_clearance_m - SAFETY_M) / self.robot.link_length_m
+
+        def jacobian():
+            # At the phases that set the constraints only (the same numbers as the Jacobian's rows
+            # at every phase: elementwise in the phase).
+            J = self.family.jacobian_at(x, tau, np.concatenate([kj, kc]))
+            Jj, Jc = J[:, :len(kj)], J[:, len(kj):]
+            i = _binding_joint(theta[kj], self.robot)
+            gj = -np.sign(theta[kj, i])[:, None] * Jj[:, np.arange(len(kj)), i].T  # (W+E, D)
+            near = np.ones(len(kc), dtype=bool) if far is None else cc <= far
+            dc = clearance_gradient(theta[kc[near]], self.robot)  # (M, N)
+            gc = np.zeros((len(kc), J.shape[0]))
+            gc[near] = np.einsum("mn,dmn->md", dc, Jc[:, near, :])
+            return np.concatenate([gj, gc / self.robot.link_length_m])
+
+        return np.concatenate([jm[kj] - s.min_joint_margin - SAFETY_RAD, cc]), jacobian
 
     @property
     def exact_gradient(self) -> bool:
@@ -241,15 +274,29 @@ class Problem:
         tally : Tally
             Counter of simulated gaits, updated in place.
         """
-        from ..gaits.base import phase_grid as _grid
+        rot, ok, gradient = self.rotation_and_gradient_later(x, tally)
+        return rot, gradient(), ok
+
+    def rotation_and_gradient_later(self, x, tally: Tally):
+        """:meth:`rotation_and_gradient` in two steps: (rotation, convergence, a callable that
+        returns the gradient, the same numbers, when asked for); counted in ``tally`` as one gait.
+
+        Parameters
+        ----------
+        x : array_like
+            Parameter vector, shape (D,) (SI units: rad for angles).
+        tally : Tally
+            Counter of simulated gaits, updated in place.
+        """
         tally.n += 1
         x = np.asarray(x, dtype=float)
         try:
-            self.family.gait(x)  # validate the candidate
+            self.family.check(x)  # validate the candidate
         except InputError as e:
             raise Failure(f"a candidate is not a valid gait: {e}") from None
-        th, dth, J, dJ = self.family.angle_jacobian(x, _grid(self.solver.n_steps, midpoints=True))
-        return rotation_gradient(th, dth, J, dJ, self.robot, self.solver)
+        th, dth, J, dJ = self.family.angle_jacobian(x, _grid(self.solver.n_steps, True))
+        rot, ok, gradient = rotation_and_gradient_later(th, dth, self.robot, self.solver)
+        return rot, ok, lambda: gradient(J, dJ)
 
     def rotation(self, gaits, tally: Tally) -> tuple[np.ndarray, np.ndarray]:
         """Rotation per cycle (K,) rad and convergence flags (K,) of ``gaits``; counted in ``tally``.

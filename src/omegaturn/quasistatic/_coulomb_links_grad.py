@@ -1,13 +1,21 @@
-"""Compiled complex-step derivatives of the closed-form link friction (for :mod:`.gradient`).
+"""Compiled derivatives of the closed-form link friction along shape directions (for :mod:`.gradient`).
 
 The force and torque of the links, ``g = dD/dxi``, as in :func:`._coulomb_links._link_terms`
-(closed forms, and the same ``KAPPA`` switch-over to the ``N_GAUSS``-point rule), written once more
-for complex arguments: every function is analytic (``cmath`` sqrt, log, cos, sin) and every branch
-is chosen on real parts, so ``Im g(q + i h dq) / h`` is the exact directional derivative (the
-complex step; no truncation error). The mean-frame link elements are those of
-``_coulomb_links._link_elements_mean_frame`` (same chain recursion), and the smoothing speed is the
-kernel's ``eps_stages[-1] * speed(q)``, differentiated with them.
-"""
+(closed forms, and the same ``KAPPA`` switch-over to the ``N_GAUSS``-point rule), differentiated
+two ways, both exact to rounding:
+
+* forward mode (:mod:`._coulomb_links_fwd`, the default): each step's values once and the tangents
+  of the P directions alongside, in real arithmetic, every branch chosen on the values as the
+  kernel chooses it;
+* the complex step (:func:`_derivatives`): the integrals written once more for complex arguments;
+  every function is analytic (``cmath`` sqrt, log, cos, sin) and every branch is chosen on real
+  parts, so ``Im g(q + i h dq) / h`` is the exact directional derivative (no truncation error).
+  P complex evaluations, about 2.5 times forward mode's time; kept as the cross-check
+  (``tests/test_gradient.py``: they agree to 5e-15 of the largest derivative).
+
+The mean-frame link elements are those of ``_coulomb_links._link_elements_mean_frame`` (same chain
+recursion), and the smoothing speed is the kernel's ``eps_stages[-1] * speed(q)``, differentiated
+with them."""
 
 from __future__ import annotations
 
@@ -16,6 +24,7 @@ import cmath
 import numpy as np
 
 from ._coulomb_links import KAPPA, N_GAUSS
+from ._coulomb_links_fwd import derivatives_forward
 from ._kernel_common import njit
 
 __all__ = ["direction_derivatives"]
@@ -193,7 +202,7 @@ def _derivatives(theta, dtheta, thJ, dthJ, L, masses, gravity, xi, eps_rel, step
 
 
 def direction_derivatives(theta, dtheta, theta_jac, dtheta_jac, *, link_length, masses, gravity, xi,
-                          eps_rel, step):
+                          eps_rel, step, method: str = "forward"):
     """Derivatives of the links' force and torque ``g`` (T, 3) of one cycle along P shape
     directions (the Hessian ``dg/dxi`` comes in closed form from ``_coulomb_links.hessians``).
 
@@ -202,7 +211,10 @@ def direction_derivatives(theta, dtheta, theta_jac, dtheta_jac, *, link_length, 
     theta, dtheta : (T, N) joint angles and phase rates; theta_jac, dtheta_jac : (P, T, N) the
         shape directions; link_length : float; masses : (N+1,); gravity : float;
     xi : (T, 3) body velocities (solution); eps_rel : final relative smoothing speed; step : the
-        complex step.
+        complex step (``method="complex"`` only).
+    method : {"forward", "complex"}
+        Forward-mode differentiation (each step's values once, the P directions' tangents
+        alongside) or the complex step (P complex evaluations); both exact to rounding.
 
     Returns
     -------
@@ -212,9 +224,15 @@ def direction_derivatives(theta, dtheta, theta_jac, dtheta_jac, *, link_length, 
     P = theta_jac.shape[0]
     out = np.empty((P,) + theta.shape[:1] + (3,))
     speed = np.empty(theta.shape[0])
-    _derivatives(theta, np.ascontiguousarray(dtheta, dtype=np.float64),
-                 np.ascontiguousarray(theta_jac, dtype=np.float64),
-                 np.ascontiguousarray(dtheta_jac, dtype=np.float64), float(link_length),
-                 np.ascontiguousarray(masses, dtype=np.float64), float(gravity),
-                 np.ascontiguousarray(xi, dtype=np.float64), float(eps_rel), float(step), out, speed)
+    args = (theta, np.ascontiguousarray(dtheta, dtype=np.float64),
+            np.ascontiguousarray(theta_jac, dtype=np.float64),
+            np.ascontiguousarray(dtheta_jac, dtype=np.float64), float(link_length),
+            np.ascontiguousarray(masses, dtype=np.float64), float(gravity),
+            np.ascontiguousarray(xi, dtype=np.float64), float(eps_rel))
+    if method == "forward":
+        derivatives_forward(*args, out, speed)
+    elif method == "complex":
+        _derivatives(*args, float(step), out, speed)
+    else:
+        raise ValueError(f"method: expected 'forward' or 'complex', got {method!r}")
     return out, speed

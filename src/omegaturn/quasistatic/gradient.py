@@ -21,13 +21,14 @@ rotations (:mod:`.se2`), the rotation per cycle ``R = h sum_k omega_k`` (``h = 2
 
 one 3x3 solve per step (an adjoint pass): no extra simulation. ``dg/dp = dg/dq dq/dp`` (through the
 link elements in the mean frame, eq. (1) and the chain kinematics, *and* the smoothing speed, which
-depends on the shape) is evaluated by the complex step, and ``H`` by the kernel's closed forms
-(:func:`._coulomb_links.hessians`, the Newton Hessian; equal to the complex step's to 5e-16
-relative, measured when it replaced three complex directions): the closed-form link integrals
-are written once more for complex arguments (compiled, :mod:`._coulomb_links_grad`) (every function used, sqrt, log, cos,
-sin, is analytic; branches are chosen on real parts, as the kernel chooses them), so
-``Im g(q + i h dq) / h`` is the directional derivative to rounding (no truncation error, for
-``h = 1e-30``). The result is the exact derivative of the discretized, smoothed model the
+depends on the shape) is evaluated by forward-mode differentiation of the closed-form link
+integrals (compiled, :mod:`._coulomb_links_grad`: each step's values once, the P directions'
+tangents alongside, branches chosen as the kernel chooses them), and ``H`` by the kernel's closed
+forms (:func:`._coulomb_links.hessians`, the Newton Hessian; equal to the complex step's to 5e-16
+relative, measured when it replaced three complex directions). The same module keeps the complex
+step (the integrals written for complex arguments, ``Im g(q + i h dq) / h`` with ``h = 1e-30``;
+``method="complex"``), the former default: the two agree to 5e-15 of the largest derivative
+(``tests/test_gradient.py``), and forward mode takes about 0.4 of its time. The result is the exact derivative of the discretized, smoothed model the
 simulator solves, up to the solver's residual (its effect on the derivative is of the order of the
 residual relative to the curvature, 1e-8 relative at the default ``tol``).
 
@@ -57,7 +58,7 @@ from .balance import ISOTROPIC_COULOMB, have_numba
 from .scaling import power_of_two_inverse
 from .settings import GRAVITY, SolverSettings
 
-__all__ = ["rotation_gradient", "has_exact_gradient", "COMPLEX_STEP"]
+__all__ = ["rotation_gradient", "rotation_and_gradient_later", "has_exact_gradient", "COMPLEX_STEP"]
 
 #: Complex step (relative to order-one inputs): far below any truncation, far above underflow.
 COMPLEX_STEP = 1e-30
@@ -103,6 +104,27 @@ def rotation_gradient(theta, dtheta, theta_jac, dtheta_jac, robot: Robot, solver
     rotation : float (rad); gradient : (P,) rad per unit parameter; converged : bool (every step's
     relative residual <= ``solver.tol``).
     """
+    rot, converged, gradient = rotation_and_gradient_later(theta, dtheta, robot, solver)
+    return rot, gradient(theta_jac, dtheta_jac), converged
+
+
+def rotation_and_gradient_later(theta, dtheta, robot: Robot, solver: SolverSettings):
+    """:func:`rotation_gradient` in two steps: the solve now, the derivatives when asked for.
+
+    Parameters
+    ----------
+    theta, dtheta : (T, N) joint angles (rad) and phase rates at the ``T = solver.n_steps`` step
+        midpoints.
+    robot : Robot
+    solver : SolverSettings
+        Must admit the exact path (:func:`has_exact_gradient` with isotropic Coulomb).
+
+    Returns
+    -------
+    rotation : float (rad); converged : bool; gradient : callable, which maps ``theta_jac`` and
+    ``dtheta_jac`` (P, T, N) to the derivatives (P,) (the same numbers as :func:`rotation_gradient`;
+    a line search's points never need them).
+    """
     from . import _coulomb_links
     from .simulation import POLISH_FAST_PATH  # the same as rotation_per_cycle's
     theta = np.asarray(theta, dtype=float)
@@ -118,15 +140,18 @@ def rotation_gradient(theta, dtheta, theta_jac, dtheta_jac, robot: Robot, solver
     h = 2 * np.pi / T
     rot = float(xi[:, 2].sum() * h)
     converged = bool(np.all(res <= solver.tol))
-    from ._coulomb_links_grad import direction_derivatives
-    dg, _ = direction_derivatives(theta, dtheta, theta_jac, dtheta_jac, link_length=L, masses=masses,
-                                  gravity=GRAVITY, xi=xi, eps_rel=solver.eps_stages[-1],
-                                  step=COMPLEX_STEP)  # (P, T, 3)
-    H = _coulomb_links.hessians(*elements, xi, link_length=L,
-                                eps_rel=solver.eps_stages[-1])  # (T, 3, 3): d g / d xi, closed form
-    still = np.all(xi == 0.0, -1)  # the kernel's steps without shape change: xi = 0, no derivative
-    H[still] = np.eye(3)
-    lam = np.linalg.solve(H, np.broadcast_to(np.array([0.0, 0.0, 1.0]), (T, 3))[..., None])[..., 0]
-    dg[:, still] = 0.0
-    grad = -h * np.einsum("ptk,tk->p", dg, lam)
-    return rot, grad, converged
+
+    def gradient(theta_jac, dtheta_jac):
+        from ._coulomb_links_grad import direction_derivatives
+        dg, _ = direction_derivatives(theta, dtheta, theta_jac, dtheta_jac, link_length=L, masses=masses,
+                                      gravity=GRAVITY, xi=xi, eps_rel=solver.eps_stages[-1],
+                                      step=COMPLEX_STEP)  # (P, T, 3)
+        H = _coulomb_links.hessians(*elements, xi, link_length=L,
+                                    eps_rel=solver.eps_stages[-1])  # (T, 3, 3): d g / d xi, closed form
+        still = np.all(xi == 0.0, -1)  # the kernel's steps without shape change: xi = 0, no derivative
+        H[still] = np.eye(3)
+        lam = np.linalg.solve(H, np.broadcast_to(np.array([0.0, 0.0, 1.0]), (T, 3))[..., None])[..., 0]
+        dg[:, still] = 0.0
+        return -h * np.einsum("ptk,tk->p", dg, lam)
+
+    return rot, converged, gradient
