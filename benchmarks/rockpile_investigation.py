@@ -17,6 +17,7 @@ the ground; :class:`GridRockPile`, a copy of the old builder) so its numbers can
 from __future__ import annotations
 
 import argparse
+import copy
 import math
 import sys
 import time
@@ -29,6 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from omegaturn._jobs import Cache, run_jobs  # noqa: E402
 from omegaturn.sim import FlatGround, RockPile, trial_seeds  # noqa: E402
+from omegaturn.sim.rockpile import pour_model, pour_pile  # noqa: E402
 from omegaturn.sim.environments import Environment, Layout, Obstacle, _add_ground, hex_lattice  # noqa: E402
 from omegaturn.sim.model import ContactParams, ModelParams, mujoco_module  # noqa: E402
 
@@ -132,6 +134,154 @@ class SoftPitch(Environment):
         return self.base.build(spec, robot, theta0, rng, model)
 
 
+@dataclass(frozen=True)
+class ContactTweak(Environment):
+    """``base`` with the robot-rock contact changed: ``rock_margin_m`` > 0 makes rocks collide within
+    that distance (MuJoCo's geom margin; the robot then rests on the rocks' Minkowski sum with a ball
+    of that radius, which rounds every rock edge and corner, the same configuration space as rounding
+    the modules by it; robot-ground contacts unchanged), ``rock_timeconst_s`` softens the robot-rock
+    contact (the rocks' ``solref``, which wins by geom priority), ``multiccd=False`` turns off MuJoCo's
+    multi-point convex collision (on by default in MuJoCo 4: a box face on a rock face gets several
+    contact points; off: one), ``capsules`` makes each 7 x 5 x 5 cm module a capsule of radius 2.5 cm and the same
+    length (rounded, same width and height and mass)."""
+
+    base: Environment = RockPile()
+    rock_margin_m: float = 0.0
+    rock_timeconst_s: float | None = None
+    multiccd: bool = True
+    capsules: bool = False
+
+    NAME = "contact-tweak"
+
+    def build(self, spec, robot, theta0, rng, model):
+        mujoco = mujoco_module()
+        if not self.multiccd:
+            spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_MULTICCD)
+        if self.capsules:
+            for g in spec.worldbody.find_all(mujoco.mjtObj.mjOBJ_GEOM):
+                if g.name.startswith("module_"):
+                    half, r = float(g.size[0]), float(min(g.size[1], g.size[2]))
+                    g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+                    g.size = [r, max(half - r, 1e-4), 0.0]
+                    g.quat = [math.cos(math.pi / 4), 0.0, math.sin(math.pi / 4), 0.0]  # axis along x
+        lay = self.base.build(spec, robot, theta0, rng, model)
+        for g in spec.worldbody.find_all(mujoco.mjtObj.mjOBJ_GEOM):
+            if g.name.startswith("rock_"):
+                g.margin = self.rock_margin_m
+                if self.rock_timeconst_s is not None:
+                    g.solref = [self.rock_timeconst_s, 1.0]
+        return lay
+
+
+@dataclass(frozen=True)
+class PostBed(Environment):
+    """No rocks: the robot lies on a hexagonal bed of fixed vertical posts (capsules of radius
+    ``radius_m``, tops ``height_m`` above the ground, +-``jitter_m`` uniform) ``spacing_bl`` apart,
+    over a disc of radius ``extent_bl``. The body rests on a few smooth, level, round tops, as on
+    the pile's peaks, but with no rock faces, edges or valleys: does point support alone cost
+    turning?"""
+
+    spacing_bl: float = 0.3
+    radius_m: float = 0.03
+    height_m: float = 0.2
+    jitter_m: float = 0.0
+    extent_bl: float = 1.1
+    settle_s: float = 1.5
+
+    NAME = "post-bed"
+
+    def build(self, spec, robot, theta0, rng, model):
+        mujoco = mujoco_module()
+        _add_ground(spec, model)
+        bl = robot.body_length_m
+        c = model.contact
+        obstacles = []
+        for k, (x, y) in enumerate(hex_lattice(self.spacing_bl * bl, self.extent_bl * bl)):
+            top = self.height_m + float(rng.uniform(-1, 1)) * self.jitter_m
+            half = 0.5 * (top - self.radius_m)
+            name = f"post_{k:03d}"
+            spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[self.radius_m, half, 0.0],
+                                    pos=[float(x), float(y), half], friction=[c.obstacle_friction, 0.0, 0.0],
+                                    condim=3, priority=1, solref=[c.solref_timeconst_s, 1.0])
+            obstacles.append(Obstacle("rock", name, float(x), float(y), self.radius_m, top))
+        h = float(rng.uniform(0, 2 * math.pi))
+        xy = rng.uniform(-0.25, 0.25, 2) * self.spacing_bl * bl
+        z = max(o.z_top_m for o in obstacles) + model.module_height_m / 2 + 0.01
+        return Layout(obstacles=tuple(obstacles), start_xy=(float(xy[0]), float(xy[1])), start_heading=h,
+                      start_z=z, settle_s=self.settle_s)
+
+
+def _pile_heights(pile, xy):
+    """Height (m) of the pile's surface (fixed rocks and the ground) under each point of ``xy``
+    (P, 2), by vertical ray casts in a model of the rocks alone."""
+    mujoco = mujoco_module()
+    m, d, _ = pour_model(RockPile(), pile.verts, pile.pos, pile.quat, np.ones(len(pile.verts), bool))
+    mujoco.mj_forward(m, d)
+    top = float(pile.pos[:, 2].max()) + 1.0
+    gid = np.zeros(1, np.int32)
+    down = np.array([0.0, 0.0, -1.0])
+    out = np.empty(len(xy))
+    for k, (x, y) in enumerate(np.asarray(xy, float)):
+        dist = mujoco.mj_ray(m, d, np.array([x, y, top]), down, None, 1, -1, gid)
+        out[k] = top - dist if dist >= 0 else 0.0
+    return out
+
+
+@dataclass(frozen=True)
+class FlatStart(Environment):
+    """``base`` (a RockPile) with the start moved to where the pile is flattest: of the candidate
+    centres on a 5 cm grid within ``search_bl`` of the pile's centre, the one whose surface heights
+    (a 4 cm grid over a disc of radius ``disc_bl``) have the smallest standard deviation; random
+    heading. Does a start on peaks cost turning?"""
+
+    base: Environment = RockPile()
+    search_bl: float = 0.3
+    disc_bl: float = 0.3
+
+    NAME = "flat-start"
+
+    def build(self, spec, robot, theta0, rng, model):
+        bl = robot.body_length_m
+        probe = copy.deepcopy(rng)
+        seed = int(probe.integers(2 ** 63)) if self.base.pile_seed is None else self.base.pile_seed
+        heading = float(probe.uniform(0, 2 * math.pi))
+        pile = pour_pile(self.base, bl, seed)
+        g = np.arange(-self.search_bl * bl, self.search_bl * bl + 1e-9, 0.05)
+        cands = np.array([(x, y) for x in g for y in g if math.hypot(x, y) <= self.search_bl * bl])
+        h = np.arange(-self.disc_bl * bl, self.disc_bl * bl + 1e-9, 0.04)
+        disc = np.array([(x, y) for x in h for y in h if math.hypot(x, y) <= self.disc_bl * bl])
+        z = _pile_heights(pile, (cands[:, None, :] + disc[None]).reshape(-1, 2)).reshape(len(cands), len(disc))
+        roughness = z.std(axis=1)
+        x, y = cands[int(np.argmin(roughness))]
+        start = replace(self.base, start=(float(x), float(y), heading))
+        return start.build(spec, robot, theta0, rng, model)
+
+
+def _trial_pile(env, seed, bl):
+    """The SettledPile a trial of ``env`` with ``seed`` stands on (None: not a poured pile)."""
+    if isinstance(env, JitteredStart):
+        return _trial_pile(env.base, 12345, bl)
+    if isinstance(env, (SoftPitch, ContactTweak, FlatStart)):
+        return _trial_pile(env.base, seed, bl)
+    if not isinstance(env, RockPile):
+        return None
+    ps = int(np.random.default_rng(seed).integers(2 ** 63)) if env.pile_seed is None else env.pile_seed
+    return pour_pile(env, bl, ps)
+
+
+def _surface_metrics(res, pile, height_m):
+    """Where the body is relative to the pile's surface, on every 10th control tick: the fraction
+    of backbone points (head, joints, tail, link midpoints) whose clearance (height of the axis
+    minus half a module minus the surface under it) is under 1 cm ("touching"), over 3 cm
+    ("lifted": more than half a module above the rock below) and over bare ground."""
+    bb = res.backbone[::10]
+    pts = np.concatenate([bb, 0.5 * (bb[:, 1:] + bb[:, :-1])], axis=1)
+    surf = _pile_heights(pile, pts[..., :2].reshape(-1, 2)).reshape(pts.shape[:2])
+    gap = pts[..., 2] - height_m / 2 - surf
+    return {"touch_fraction": float((gap < 0.01).mean()), "lifted_fraction": float((gap > 0.03).mean()),
+            "over_ground_fraction": float((surf < 0.005).mean())}
+
+
 def trial_job(job):
     """One trial's numbers (module level: the job runner pickles it by name)."""
     from omegaturn.control import AdmittanceSettings
@@ -145,7 +295,12 @@ def trial_job(job):
     d = res.backbone[:, :-1] - res.backbone[:, 1:]
     tilt = np.degrees(np.arctan2(np.abs(d[..., 2]), np.hypot(d[..., 0], d[..., 1])))
     out = {k: m[k] for k in ("rotation_deg_per_cycle", "per_cycle_deg", "status", "rotation_markers_deg_per_cycle",
-                             "obstacle_contact_fraction", "torque_saturation_fraction")}
+                             "obstacle_contact_fraction", "torque_saturation_fraction", "wedging_fraction",
+                             "tracking_rms_deg", "displacement_bl_per_cycle")}
+    out["weight_on_rocks"] = float(np.mean(res.obstacle_force) / (float(np.sum(r.masses)) * 9.81))
+    pile = _trial_pile(env, seed, r.body_length_m)
+    if pile is not None and res.status != "unstable":
+        out.update(_surface_metrics(res, pile, model.module_height_m))
     out["tilted_fraction"] = float((tilt > 30).mean())
     out["rock_contacts"] = float(np.mean(res.obstacle_contacts))
     nq_robot = 7 + r.n_joints + (r.n_joints + 1)  # root, yaw joints, one pitch joint per link
@@ -204,25 +359,81 @@ def variants():
                           ModelParams(servo="ax12"))
     out["poured-xl430"] = ("poured pile, every servo XL430 (kp 5.5)", RockPile(), "omega", "compliant", 3,
                            ModelParams(servo="xl430"))
+    mech = {"poured-margin1": ("poured pile, rock edges rounded by 1 cm (robot-rock margin)",
+                               ContactTweak(rock_margin_m=0.01)),
+            "poured-margin2.5": ("poured pile, rock edges rounded by 2.5 cm (robot-rock margin)",
+                                 ContactTweak(rock_margin_m=0.025)),
+            "poured-soft": ("poured pile, robot-rock contact 3x softer (solref 0.06 s)",
+                            ContactTweak(rock_timeconst_s=0.06)),
+            "poured-singleccd": ("poured pile, one contact point per convex pair (multiccd off)",
+                                 ContactTweak(multiccd=False)),
+            "poured-capsules": ("poured pile, capsule modules (radius 2.5 cm)", ContactTweak(capsules=True)),
+            "flat-capsules": ("hard ground, capsule modules (radius 2.5 cm)",
+                              ContactTweak(base=FlatGround(random_heading=True), capsules=True)),
+            "posts-0.05": ("no rocks: level posts 0.05 BL apart, round tops (r 3 cm) 20 cm high",
+                           PostBed(spacing_bl=0.05)),
+            "posts-0.1": ("no rocks: level posts 0.1 BL apart, round tops", PostBed(spacing_bl=0.1)),
+            "posts-0.15": ("no rocks: level posts 0.15 BL apart, round tops", PostBed(spacing_bl=0.15)),
+            "posts-0.15-rough": ("no rocks: posts 0.15 BL apart, tops 20 +- 5 cm",
+                                 PostBed(spacing_bl=0.15, jitter_m=0.05)),
+            "poured-settle5": ("poured pile, robot rests 5 s before the gait", RockPile(settle_s=5.0)),
+            "poured-flatstart": ("poured pile, start where the surface is flattest", FlatStart()),
+            }
+    out.update({k: (doc, env, "omega", "compliant", 3, M) for k, (doc, env) in mech.items()})
     out["flat-pitch-passive"] = ("hard ground, pitch joints passive", SoftPitch(base=FlatGround(random_heading=True),
                                  kp_nm_per_rad=0.0, damping_nm_s_per_rad=0.25), "omega", "compliant", 3, M)
     return out
 
 
+#: The extra columns (mechanisms of the mean, issue 15 third round): key, format, header.
+EXTRA = (("torque_saturation_fraction", "{:.3f}", "yaw servos at torque limit"),
+         ("wedging_fraction", "{:.3f}", "wedged ticks"),
+         ("tracking_rms_deg", "{:.1f}", "tracking rms (deg)"),
+         ("weight_on_rocks", "{:.2f}", "rock normal force / weight"),
+         ("touch_fraction", "{:.2f}", "axis touching (< 1 cm)"),
+         ("lifted_fraction", "{:.2f}", "axis lifted (> 3 cm)"),
+         ("over_ground_fraction", "{:.2f}", "axis over bare ground"),
+         ("displacement_bl_per_cycle", "{:.3f}", "COM BL/cycle"))
+
+
+def _mean(res, key, fmt):
+    v = [r[key] for r in res if r.get(key) is not None]
+    return fmt.format(np.mean(v)) if v else "-"
+
+
 def _line(name, doc, res, wall):
     ok = [r for r in res if r["status"] != "unstable"]
     if not ok:
-        return f"| {name} | {doc} | every trial unstable | | | 0/0/{len(res)} | | | | | {wall:.0f} |"
+        return f"| {name} | {doc} | every trial unstable | | | 0/0/{len(res)} |" + " |" * (6 + len(EXTRA)) + f" {wall:.0f} |"
     rot = np.array([r["rotation_deg_per_cycle"] for r in ok])
     cyc = np.concatenate([r["per_cycle_deg"] for r in ok])
     mk = np.array([r["rotation_markers_deg_per_cycle"] for r in ok])
     st = [r["status"] for r in res]
     moved = max(r["rock_moved_m"] for r in res)
+    extra = " | ".join(_mean(ok, k, f) for k, f, _ in EXTRA)
     return (f"| {name} | {doc} | {rot.mean():+.1f} +- {rot.std(ddof=1):.1f} | {cyc.std(ddof=1):.1f} | "
             f"{mk.std(ddof=1):.1f} | {st.count('stuck')}/{st.count('wrong_way')}/{st.count('unstable')} | "
             f"{np.mean([r['tilted_fraction'] for r in res]):.3f} | {moved * 1000:.1f} | "
             f"{np.mean([r['rock_contacts'] for r in res]):.1f} | {np.mean([r['pitch_abs_deg'] for r in res]):.1f} | "
-            f"{wall:.0f} |")
+            f"{extra} | {wall:.0f} |")
+
+
+def _correlate(res):
+    """Spearman rank correlation, over the usable trials, of the turning per cycle with each
+    per-trial number; and each number's mean over stuck trials against the others."""
+    from scipy.stats import spearmanr
+    ok = [r for r in res if r["status"] != "unstable"]
+    rot = np.array([r["rotation_deg_per_cycle"] for r in ok])
+    stuck = np.array([r["status"] == "stuck" for r in ok])
+    parts = []
+    for key in ("rock_contacts", "tilted_fraction") + tuple(k for k, _, _ in EXTRA):
+        v = np.array([np.nan if r.get(key) is None else r[key] for r in ok], float)
+        if np.isnan(v).any() or np.ptp(v) == 0:
+            continue
+        rho = spearmanr(rot, v).statistic
+        st = f"{v[stuck].mean():.3g}/{v[~stuck].mean():.3g}" if stuck.any() and (~stuck).any() else "-"
+        parts.append(f"{key} rho {rho:+.2f} (stuck/other {st})")
+    return "  correlation with deg/cycle: " + "; ".join(parts)
 
 
 def _per_trial(res):
@@ -262,6 +473,8 @@ def main(argv=None):
     p.add_argument("--list", action="store_true")
     p.add_argument("--per-trial", action="store_true", help="after each row: the trials' deg/cycle and a "
                    "bootstrap 90 %% interval of their std (2000 resamples of the trials, seed 0)")
+    p.add_argument("--correlate", action="store_true", help="after each row: the Spearman correlation over "
+                   "trials of the turning with each per-trial number, and their means in stuck and other trials")
     p.add_argument("--study", metavar="JSON", help="instead: the 3-trial spread of each terrain row of a "
                    "compliance_study.json (the paper's sample size)")
     a = p.parse_args(argv)
@@ -275,8 +488,8 @@ def main(argv=None):
     cache = Cache(a.cache) if a.cache else None
     print("| variant | what | deg/cycle (mean +- std over trials) | std of single cycles | std (markers) | "
           "stuck/wrong way/unstable | links tilted > 30 deg | rock moved (mm) | robot-rock contacts | "
-          "abs pitch angle (deg) | wall (s) |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+          "abs pitch angle (deg) | " + " | ".join(h for _, _, h in EXTRA) + " | wall (s) |")
+    print("|" + " --- |" * (11 + len(EXTRA)))
     for name in a.names or list(vs):
         doc, env, gait, mode, cycles, model = vs[name]
         t0 = time.perf_counter()
@@ -285,6 +498,8 @@ def main(argv=None):
         print(_line(name, doc, res, time.perf_counter() - t0), flush=True)
         if a.per_trial:
             print(_per_trial(res), flush=True)
+        if a.correlate:
+            print(_correlate(res), flush=True)
     return 0
 
 
