@@ -32,7 +32,7 @@ from omegaturn._jobs import Cache, run_jobs  # noqa: E402
 from omegaturn.sim import FlatGround, RockPile, trial_seeds  # noqa: E402
 from omegaturn.sim.rockpile import pour_model, pour_pile  # noqa: E402
 from omegaturn.sim.environments import Environment, Layout, Obstacle, _add_ground, hex_lattice  # noqa: E402
-from omegaturn.sim.model import ContactParams, ModelParams, mujoco_module  # noqa: E402
+from omegaturn.sim.model import ContactParams, ModelParams, ServoParams, mujoco_module  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -211,6 +211,30 @@ class PostBed(Environment):
                       start_z=z, settle_s=self.settle_s)
 
 
+@dataclass(frozen=True)
+class Incline(Environment):
+    """Hard ground tilted by ``angle_deg`` about the x axis (no obstacles), the robot dropped on it at a
+    random heading: how much does a slope of the size of the pile's local slopes (its surface fitted
+    under the body, see ``surface_slope_deg``) cost the omega turn?"""
+
+    angle_deg: float = 10.0
+    settle_s: float = 1.5
+
+    NAME = "incline"
+
+    def build(self, spec, robot, theta0, rng, model):
+        mujoco = mujoco_module()
+        c = model.contact
+        a = math.radians(self.angle_deg)
+        spec.worldbody.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 1.0],
+                                quat=[math.cos(a / 2), math.sin(a / 2), 0.0, 0.0],
+                                friction=[c.ground_friction, 0.0, 0.0], condim=3, priority=1,
+                                solref=[c.solref_timeconst_s, 1.0])
+        z = 0.5 * robot.body_length_m * math.tan(a) + model.module_height_m / 2 + 0.01
+        return Layout(obstacles=(), start_xy=(0.0, 0.0), start_heading=float(rng.uniform(0, 2 * math.pi)),
+                      start_z=z, settle_s=self.settle_s)
+
+
 def _pile_heights(pile, xy):
     """Height (m) of the pile's surface (fixed rocks and the ground) under each point of ``xy``
     (P, 2), by vertical ray casts in a model of the rocks alone."""
@@ -257,11 +281,41 @@ class FlatStart(Environment):
         return start.build(spec, robot, theta0, rng, model)
 
 
+@dataclass(frozen=True)
+class FilledPile(Environment):
+    """``base`` (a RockPile) with its voids filled up to a level: a horizontal plane (the ground's
+    friction and contact) at the ``quantile`` of the pile's surface heights within ``disc_bl`` of
+    the centre (ray casts on a 4 cm grid), as soil or fines between the rocks of an outdoor pile
+    would. Rock tops above the level stay; the gaps between them are floored. Not counted as rock
+    (its normal force is not in the rock columns)."""
+
+    base: Environment = RockPile()
+    quantile: float = 0.5
+    disc_bl: float = 0.6
+
+    NAME = "filled-pile"
+
+    def build(self, spec, robot, theta0, rng, model):
+        mujoco = mujoco_module()
+        bl = robot.body_length_m
+        seed = int(copy.deepcopy(rng).integers(2 ** 63)) if self.base.pile_seed is None else self.base.pile_seed
+        pile = pour_pile(self.base, bl, seed)
+        h = np.arange(-self.disc_bl * bl, self.disc_bl * bl + 1e-9, 0.04)
+        disc = np.array([(x, y) for x in h for y in h if math.hypot(x, y) <= self.disc_bl * bl])
+        level = float(np.quantile(_pile_heights(pile, disc), self.quantile))
+        lay = self.base.build(spec, robot, theta0, rng, model)
+        c = model.contact
+        spec.worldbody.add_geom(name="fill", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 1.0],
+                                pos=[0.0, 0.0, level], friction=[c.ground_friction, 0.0, 0.0], condim=3,
+                                priority=1, solref=[c.solref_timeconst_s, 1.0])
+        return lay
+
+
 def _trial_pile(env, seed, bl):
     """The SettledPile a trial of ``env`` with ``seed`` stands on (None: not a poured pile)."""
     if isinstance(env, JitteredStart):
         return _trial_pile(env.base, 12345, bl)
-    if isinstance(env, (SoftPitch, ContactTweak, FlatStart)):
+    if isinstance(env, (SoftPitch, ContactTweak, FlatStart, FilledPile)):
         return _trial_pile(env.base, seed, bl)
     if not isinstance(env, RockPile):
         return None
@@ -278,8 +332,11 @@ def _surface_metrics(res, pile, height_m):
     pts = np.concatenate([bb, 0.5 * (bb[:, 1:] + bb[:, :-1])], axis=1)
     surf = _pile_heights(pile, pts[..., :2].reshape(-1, 2)).reshape(pts.shape[:2])
     gap = pts[..., 2] - height_m / 2 - surf
+    A = np.stack([pts[..., 0], pts[..., 1], np.ones(pts.shape[:2])], axis=-1)  # plane z = a x + b y + c
+    coef = np.array([np.linalg.lstsq(A[k], surf[k], rcond=None)[0] for k in range(len(A))])
     return {"touch_fraction": float((gap < 0.01).mean()), "lifted_fraction": float((gap > 0.03).mean()),
-            "over_ground_fraction": float((surf < 0.005).mean())}
+            "over_ground_fraction": float((surf < 0.005).mean()),
+            "surface_slope_deg": float(np.degrees(np.arctan(np.hypot(coef[:, 0], coef[:, 1]))).mean())}
 
 
 def trial_job(job):
@@ -298,6 +355,11 @@ def trial_job(job):
                              "obstacle_contact_fraction", "torque_saturation_fraction", "wedging_fraction",
                              "tracking_rms_deg", "displacement_bl_per_cycle")}
     out["weight_on_rocks"] = float(np.mean(res.obstacle_force) / (float(np.sum(r.masses)) * 9.81))
+    cyc = np.floor(res.t / res.settings.period_s).astype(int)  # cycle of each tick (ticks past the last: none)
+    sat = (np.abs(res.torque) >= 0.99 * model.servo.torque_limit_nm).any(axis=1)
+    out["cycle_force_ratio"] = [float(np.mean(res.obstacle_force[cyc == k]) / (float(np.sum(r.masses)) * 9.81))
+                                for k in range(cycles)]
+    out["cycle_saturated"] = [float(np.mean(sat[cyc == k])) for k in range(cycles)]
     pile = _trial_pile(env, seed, r.body_length_m)
     if pile is not None and res.status != "unstable":
         out.update(_surface_metrics(res, pile, model.module_height_m))
@@ -374,12 +436,34 @@ def variants():
                            PostBed(spacing_bl=0.05)),
             "posts-0.1": ("no rocks: level posts 0.1 BL apart, round tops", PostBed(spacing_bl=0.1)),
             "posts-0.15": ("no rocks: level posts 0.15 BL apart, round tops", PostBed(spacing_bl=0.15)),
+            "posts-0.125": ("no rocks: level posts 0.125 BL apart, round tops", PostBed(spacing_bl=0.125)),
+            "posts-0.15-r5": ("no rocks: level posts 0.15 BL apart, tops of radius 5 cm (gaps 9 cm)",
+                              PostBed(spacing_bl=0.15, radius_m=0.05)),
+            "incline-5": ("hard ground tilted 5 deg", Incline(angle_deg=5.0)),
+            "incline-10": ("hard ground tilted 10 deg", Incline(angle_deg=10.0)),
+            "incline-15": ("hard ground tilted 15 deg", Incline(angle_deg=15.0)),
             "posts-0.15-rough": ("no rocks: posts 0.15 BL apart, tops 20 +- 5 cm",
                                  PostBed(spacing_bl=0.15, jitter_m=0.05)),
+            "poured-filled50": ("poured pile, voids filled (soil) to the median surface height",
+                                FilledPile(quantile=0.5)),
+            "poured-filled25": ("poured pile, voids filled to the lower quartile of the surface",
+                                FilledPile(quantile=0.25)),
+            "poured-filled75": ("poured pile, voids filled to the upper quartile of the surface",
+                                FilledPile(quantile=0.75)),
             "poured-settle5": ("poured pile, robot rests 5 s before the gait", RockPile(settle_s=5.0)),
             "poured-flatstart": ("poured pile, start where the surface is flattest", FlatStart()),
             }
     out.update({k: (doc, env, "omega", "compliant", 3, M) for k, (doc, env) in mech.items()})
+    for k, doc, env, servo in (
+            ("poured-strong", "poured pile, every servo 3x stronger (4.5 N m, kp 15)", RockPile(),
+             ServoParams(torque_limit_nm=4.5, servo_class="custom")),
+            ("poured-strong15", "poured pile, every servo 10x stronger (15 N m, kp 15)", RockPile(),
+             ServoParams(torque_limit_nm=15.0, servo_class="custom")),
+            ("poured-stiff-strong", "poured pile, every servo kp 45, 4.5 N m", RockPile(),
+             ServoParams(kp_nm_per_rad=45.0, torque_limit_nm=4.5, servo_class="custom")),
+            ("flat-strong15", "hard ground, every servo 15 N m", FlatGround(random_heading=True),
+             ServoParams(torque_limit_nm=15.0, servo_class="custom"))):
+        out[k] = (doc, env, "omega", "compliant", 3, ModelParams(servo=servo))
     out["flat-pitch-passive"] = ("hard ground, pitch joints passive", SoftPitch(base=FlatGround(random_heading=True),
                                  kp_nm_per_rad=0.0, damping_nm_s_per_rad=0.25), "omega", "compliant", 3, M)
     return out
@@ -393,6 +477,7 @@ EXTRA = (("torque_saturation_fraction", "{:.3f}", "yaw servos at torque limit"),
          ("touch_fraction", "{:.2f}", "axis touching (< 1 cm)"),
          ("lifted_fraction", "{:.2f}", "axis lifted (> 3 cm)"),
          ("over_ground_fraction", "{:.2f}", "axis over bare ground"),
+         ("surface_slope_deg", "{:.1f}", "surface slope under the body (deg)"),
          ("displacement_bl_per_cycle", "{:.3f}", "COM BL/cycle"))
 
 
@@ -433,6 +518,12 @@ def _correlate(res):
         rho = spearmanr(rot, v).statistic
         st = f"{v[stuck].mean():.3g}/{v[~stuck].mean():.3g}" if stuck.any() and (~stuck).any() else "-"
         parts.append(f"{key} rho {rho:+.2f} (stuck/other {st})")
+    cy = np.concatenate([r["per_cycle_deg"] for r in ok])
+    for key in ("cycle_force_ratio", "cycle_saturated"):
+        if all(r.get(key) for r in ok):
+            v = np.concatenate([r[key] for r in ok])
+            if np.ptp(v) > 0:
+                parts.append(f"per cycle ({len(cy)}): {key} rho {spearmanr(cy, v).statistic:+.2f}")
     return "  correlation with deg/cycle: " + "; ".join(parts)
 
 
