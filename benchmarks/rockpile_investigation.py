@@ -4,8 +4,13 @@ Runs seeded trials of the compliant omega turn (the study's gait, ``omegaturn.st
 on variants of the rock pile and prints one line per variant: mean +- sample std of the turning
 angle per cycle over the trials, stuck / wrong-way / unstable counts, the spread of single cycles,
 how often a link hangs tilted by more than 30 deg, (free rocks) how far the rocks moved, the mean
-number of robot-rock contacts per control tick and the mean absolute pitch-joint angle.
-Parallel and cached through the package's job runner.
+number of robot-rock contacts per control tick and the mean absolute pitch-joint angle; then
+(what makes the mean low) the share of ticks with a yaw servo at its torque limit, the wedged ticks
+(``sim.measure.wedged_ticks``), the yaw tracking error, the rocks' summed normal force over the
+robot's weight, where the body axis is relative to the pile's surface (ray casts: touching,
+lifted, over bare ground, the slope of the plane fitted under it) and the COM's travel per cycle.
+``--correlate`` adds, per row, the rank correlation over trials (and over cycles) of the turning
+with each of these. Parallel and cached through the package's job runner.
 
     PYTHONPATH=src .venv/bin/python benchmarks/rockpile_investigation.py --trials 12 [VARIANT ...]
 
@@ -30,9 +35,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from omegaturn._jobs import Cache, run_jobs  # noqa: E402
 from omegaturn.sim import FlatGround, RockPile, trial_seeds  # noqa: E402
-from omegaturn.sim.rockpile import pour_model, pour_pile  # noqa: E402
 from omegaturn.sim.environments import Environment, Layout, Obstacle, _add_ground, hex_lattice  # noqa: E402
 from omegaturn.sim.model import ContactParams, ModelParams, ServoParams, mujoco_module  # noqa: E402
+from omegaturn.sim.rockpile import pour_model, pour_pile  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -374,6 +379,59 @@ def trial_job(job):
     return out
 
 
+def _mean_variants(M):
+    """The variants of the third round (what makes the mean low): contact geometry, the start, a bed
+    of posts, filled voids, inclines, stronger servos; name -> as :func:`variants`."""
+    mech = {"poured-margin1": ("poured pile, rock edges rounded by 1 cm (robot-rock margin)",
+                               ContactTweak(rock_margin_m=0.01)),
+            "poured-margin2.5": ("poured pile, rock edges rounded by 2.5 cm (robot-rock margin)",
+                                 ContactTweak(rock_margin_m=0.025)),
+            "poured-soft": ("poured pile, robot-rock contact 3x softer (solref 0.06 s)",
+                            ContactTweak(rock_timeconst_s=0.06)),
+            "poured-singleccd": ("poured pile, one contact point per convex pair (multiccd off)",
+                                 ContactTweak(multiccd=False)),
+            "poured-capsules": ("poured pile, capsule modules (radius 2.5 cm)", ContactTweak(capsules=True)),
+            "flat-capsules": ("hard ground, capsule modules (radius 2.5 cm)",
+                              ContactTweak(base=FlatGround(random_heading=True), capsules=True)),
+            "posts-0.05": ("no rocks: level posts 0.05 BL apart, round tops (r 3 cm) 20 cm high",
+                           PostBed(spacing_bl=0.05)),
+            "posts-0.1": ("no rocks: level posts 0.1 BL apart, round tops", PostBed(spacing_bl=0.1)),
+            "posts-0.15": ("no rocks: level posts 0.15 BL apart, round tops", PostBed(spacing_bl=0.15)),
+            "posts-0.125": ("no rocks: level posts 0.125 BL apart, round tops", PostBed(spacing_bl=0.125)),
+            "posts-0.15-r5": ("no rocks: level posts 0.15 BL apart, tops of radius 5 cm (gaps 9 cm)",
+                              PostBed(spacing_bl=0.15, radius_m=0.05)),
+            "incline-5": ("hard ground tilted 5 deg", Incline(angle_deg=5.0)),
+            "incline-10": ("hard ground tilted 10 deg", Incline(angle_deg=10.0)),
+            "incline-15": ("hard ground tilted 15 deg", Incline(angle_deg=15.0)),
+            "posts-0.1-rough2": ("no rocks: posts 0.1 BL apart, tops 20 +- 2 cm", PostBed(spacing_bl=0.1, jitter_m=0.02)),
+            "posts-0.1-rough5": ("no rocks: posts 0.1 BL apart, tops 20 +- 5 cm", PostBed(spacing_bl=0.1, jitter_m=0.05)),
+            "posts-0.05-rough5": ("no rocks: posts 0.05 BL apart, tops 20 +- 5 cm",
+                                  PostBed(spacing_bl=0.05, jitter_m=0.05)),
+            "posts-0.15-rough": ("no rocks: posts 0.15 BL apart, tops 20 +- 5 cm",
+                                 PostBed(spacing_bl=0.15, jitter_m=0.05)),
+            "poured-filled50": ("poured pile, voids filled (soil) to the median surface height",
+                                FilledPile(quantile=0.5)),
+            "poured-filled25": ("poured pile, voids filled to the lower quartile of the surface",
+                                FilledPile(quantile=0.25)),
+            "poured-filled75": ("poured pile, voids filled to the upper quartile of the surface",
+                                FilledPile(quantile=0.75)),
+            "poured-settle5": ("poured pile, robot rests 5 s before the gait", RockPile(settle_s=5.0)),
+            "poured-flatstart": ("poured pile, start where the surface is flattest", FlatStart()),
+            }
+    out = {k: (doc, env, "omega", "compliant", 3, M) for k, (doc, env) in mech.items()}
+    for k, doc, env, servo in (
+            ("poured-strong", "poured pile, every servo 3x stronger (4.5 N m, kp 15)", RockPile(),
+             ServoParams(torque_limit_nm=4.5, servo_class="custom")),
+            ("poured-strong15", "poured pile, every servo 10x stronger (15 N m, kp 15)", RockPile(),
+             ServoParams(torque_limit_nm=15.0, servo_class="custom")),
+            ("poured-stiff-strong", "poured pile, every servo kp 45, 4.5 N m", RockPile(),
+             ServoParams(kp_nm_per_rad=45.0, torque_limit_nm=4.5, servo_class="custom")),
+            ("flat-strong15", "hard ground, every servo 15 N m", FlatGround(random_heading=True),
+             ServoParams(torque_limit_nm=15.0, servo_class="custom"))):
+        out[k] = (doc, env, "omega", "compliant", 3, ModelParams(servo=servo))
+    return out
+
+
 def variants():
     """name -> (what it tests, environment, gait, mode, cycles, model)."""
     M = ModelParams()
@@ -421,49 +479,7 @@ def variants():
                           ModelParams(servo="ax12"))
     out["poured-xl430"] = ("poured pile, every servo XL430 (kp 5.5)", RockPile(), "omega", "compliant", 3,
                            ModelParams(servo="xl430"))
-    mech = {"poured-margin1": ("poured pile, rock edges rounded by 1 cm (robot-rock margin)",
-                               ContactTweak(rock_margin_m=0.01)),
-            "poured-margin2.5": ("poured pile, rock edges rounded by 2.5 cm (robot-rock margin)",
-                                 ContactTweak(rock_margin_m=0.025)),
-            "poured-soft": ("poured pile, robot-rock contact 3x softer (solref 0.06 s)",
-                            ContactTweak(rock_timeconst_s=0.06)),
-            "poured-singleccd": ("poured pile, one contact point per convex pair (multiccd off)",
-                                 ContactTweak(multiccd=False)),
-            "poured-capsules": ("poured pile, capsule modules (radius 2.5 cm)", ContactTweak(capsules=True)),
-            "flat-capsules": ("hard ground, capsule modules (radius 2.5 cm)",
-                              ContactTweak(base=FlatGround(random_heading=True), capsules=True)),
-            "posts-0.05": ("no rocks: level posts 0.05 BL apart, round tops (r 3 cm) 20 cm high",
-                           PostBed(spacing_bl=0.05)),
-            "posts-0.1": ("no rocks: level posts 0.1 BL apart, round tops", PostBed(spacing_bl=0.1)),
-            "posts-0.15": ("no rocks: level posts 0.15 BL apart, round tops", PostBed(spacing_bl=0.15)),
-            "posts-0.125": ("no rocks: level posts 0.125 BL apart, round tops", PostBed(spacing_bl=0.125)),
-            "posts-0.15-r5": ("no rocks: level posts 0.15 BL apart, tops of radius 5 cm (gaps 9 cm)",
-                              PostBed(spacing_bl=0.15, radius_m=0.05)),
-            "incline-5": ("hard ground tilted 5 deg", Incline(angle_deg=5.0)),
-            "incline-10": ("hard ground tilted 10 deg", Incline(angle_deg=10.0)),
-            "incline-15": ("hard ground tilted 15 deg", Incline(angle_deg=15.0)),
-            "posts-0.15-rough": ("no rocks: posts 0.15 BL apart, tops 20 +- 5 cm",
-                                 PostBed(spacing_bl=0.15, jitter_m=0.05)),
-            "poured-filled50": ("poured pile, voids filled (soil) to the median surface height",
-                                FilledPile(quantile=0.5)),
-            "poured-filled25": ("poured pile, voids filled to the lower quartile of the surface",
-                                FilledPile(quantile=0.25)),
-            "poured-filled75": ("poured pile, voids filled to the upper quartile of the surface",
-                                FilledPile(quantile=0.75)),
-            "poured-settle5": ("poured pile, robot rests 5 s before the gait", RockPile(settle_s=5.0)),
-            "poured-flatstart": ("poured pile, start where the surface is flattest", FlatStart()),
-            }
-    out.update({k: (doc, env, "omega", "compliant", 3, M) for k, (doc, env) in mech.items()})
-    for k, doc, env, servo in (
-            ("poured-strong", "poured pile, every servo 3x stronger (4.5 N m, kp 15)", RockPile(),
-             ServoParams(torque_limit_nm=4.5, servo_class="custom")),
-            ("poured-strong15", "poured pile, every servo 10x stronger (15 N m, kp 15)", RockPile(),
-             ServoParams(torque_limit_nm=15.0, servo_class="custom")),
-            ("poured-stiff-strong", "poured pile, every servo kp 45, 4.5 N m", RockPile(),
-             ServoParams(kp_nm_per_rad=45.0, torque_limit_nm=4.5, servo_class="custom")),
-            ("flat-strong15", "hard ground, every servo 15 N m", FlatGround(random_heading=True),
-             ServoParams(torque_limit_nm=15.0, servo_class="custom"))):
-        out[k] = (doc, env, "omega", "compliant", 3, ModelParams(servo=servo))
+    out.update(_mean_variants(M))
     out["flat-pitch-passive"] = ("hard ground, pitch joints passive", SoftPitch(base=FlatGround(random_heading=True),
                                  kp_nm_per_rad=0.0, damping_nm_s_per_rad=0.25), "omega", "compliant", 3, M)
     return out
