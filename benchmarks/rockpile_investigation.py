@@ -359,6 +359,7 @@ def trial_job(job):
     out = {k: m[k] for k in ("rotation_deg_per_cycle", "per_cycle_deg", "status", "rotation_markers_deg_per_cycle",
                              "obstacle_contact_fraction", "torque_saturation_fraction", "wedging_fraction",
                              "tracking_rms_deg", "displacement_bl_per_cycle")}
+    out["low_fraction"] = float((res.backbone[..., 2] < 0.1).mean())  # axis points within 10 cm of the ground
     out["weight_on_rocks"] = float(np.mean(res.obstacle_force) / (float(np.sum(r.masses)) * 9.81))
     cyc = np.floor(res.t / res.settings.period_s).astype(int)  # cycle of each tick (ticks past the last: none)
     sat = (np.abs(res.torque) >= 0.99 * model.servo.torque_limit_nm).any(axis=1)
@@ -493,6 +494,7 @@ EXTRA = (("torque_saturation_fraction", "{:.3f}", "yaw servos at torque limit"),
          ("touch_fraction", "{:.2f}", "axis touching (< 1 cm)"),
          ("lifted_fraction", "{:.2f}", "axis lifted (> 3 cm)"),
          ("over_ground_fraction", "{:.2f}", "axis over bare ground"),
+         ("low_fraction", "{:.2f}", "axis < 10 cm above ground"),
          ("surface_slope_deg", "{:.1f}", "surface slope under the body (deg)"),
          ("displacement_bl_per_cycle", "{:.3f}", "COM BL/cycle"))
 
