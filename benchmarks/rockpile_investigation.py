@@ -427,6 +427,8 @@ def _mean_variants(M):
              ServoParams(torque_limit_nm=15.0, servo_class="custom")),
             ("poured-stiff-strong", "poured pile, every servo kp 45, 4.5 N m", RockPile(),
              ServoParams(kp_nm_per_rad=45.0, torque_limit_nm=4.5, servo_class="custom")),
+            ("posts-0.1-rough5-strong15", "no rocks: posts 0.1 BL apart, tops 20 +- 5 cm, every servo 15 N m",
+             PostBed(spacing_bl=0.1, jitter_m=0.05), ServoParams(torque_limit_nm=15.0, servo_class="custom")),
             ("flat-strong15", "hard ground, every servo 15 N m", FlatGround(random_heading=True),
              ServoParams(torque_limit_nm=15.0, servo_class="custom"))):
         out[k] = (doc, env, "omega", "compliant", 3, ModelParams(servo=servo))
