@@ -82,6 +82,33 @@ def test_the_key_covers_the_job_the_kind_and_the_code(tmp_path):
     assert len(calls) == 2
 
 
+def test_the_code_identity_names_the_libraries_that_compute(tmp_path, monkeypatch):
+    # Another MuJoCo release moved the rock pile's 20-trial mean from +15.6 to +10.3 deg/cycle with
+    # the same code and seeds, so a cached trial from one release must not be served under another.
+    import platform
+
+    import numpy
+    import scipy
+
+    from omegaturn import _jobs
+    libs = _jobs.code_identity()["libraries"]
+    assert libs["numpy"] == numpy.__version__ and libs["scipy"] == scipy.__version__
+    assert libs["python"] == platform.python_version()
+    try:
+        import mujoco
+        assert libs["mujoco"] == mujoco.__version__
+    except ImportError:
+        assert libs["mujoco"] is None
+    assert set(_jobs.COMPUTING_DISTRIBUTIONS) <= set(libs)
+    here = Cache(tmp_path).key("square", Job(1.0))
+    for name in ("mujoco", "scipy", "python"):
+        other = dict(_jobs.code_identity(), libraries=dict(libs, **{name: "0.0.0"}))
+        assert Cache(tmp_path, code=other).key("square", Job(1.0)) != here, name
+    # Versions are read from the metadata; a missing distribution is None, not an error.
+    monkeypatch.setattr(_jobs, "COMPUTING_DISTRIBUTIONS", ("numpy", "no-such-distribution-xyz"))
+    assert _jobs.library_versions()["no-such-distribution-xyz"] is None
+
+
 def test_canonical_form_is_order_free_and_refuses_what_it_cannot_write():
     assert canonical({"b": 1, "a": (1, 2.5)}) == canonical({"a": [1, 2.5], "b": 1})
     assert canonical(Job(1.0)) == {"__type__": f"{__name__}.Job", "x": 1.0, "label": "a"}

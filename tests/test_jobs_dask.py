@@ -236,3 +236,25 @@ def test_peg_map_command_writes_its_map(tmp_path, capsys):
     assert len(list((out / ".cache").glob("*.json"))) == 2  # one entry per trial
     assert main(["peg-map", "-o", str(out), "--gaits", "nope", "--workers", "1"]) == 2
     assert "gaits: unknown gait 'nope'" in capsys.readouterr().err
+
+
+class _FakeClient:
+    """``client.run(fn)`` as Dask answers it: {worker address: fn's result on that worker}."""
+
+    def __init__(self, identity):
+        self.identity = identity
+
+    def run(self, fn):
+        return {"tcp://10.0.0.7:4242": self.identity}
+
+
+def test_workers_with_other_library_versions_are_refused_by_name():
+    from omegaturn._jobs import code_identity
+    from omegaturn.cluster import _check_worker_code
+    mine = code_identity()
+    _check_worker_code(_FakeClient(dict(mine)))  # the same identity passes
+    other = dict(mine, libraries=dict(mine["libraries"], mujoco="9.9.9"))
+    with pytest.raises(SchedulerError, match=r"other libraries: 'mujoco 9\.9\.9 \(here "):
+        _check_worker_code(_FakeClient(other))
+    with pytest.raises(SchedulerError, match="other omegaturn code"):
+        _check_worker_code(_FakeClient(dict(mine, source_sha256="0" * 64)))

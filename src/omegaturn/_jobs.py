@@ -17,8 +17,9 @@ Contract (every pool and every cache in the package goes through :func:`run_jobs
 
 Caching (``cache=Cache(folder)``): one content-addressed store. The key of a job is the sha256 of
 the canonical JSON of (job kind, job fields, code identity), where the code identity is the package
-version plus a hash of the package's computing source files (:func:`code_identity`), so a change
-of the code that produced a result never reuses it. Each entry holds the job, the result and the
+version, a hash of the package's computing source files and the versions of the libraries that
+compute with it (Python, numpy, scipy, numba, MuJoCo; :func:`code_identity`), so a change of the
+code that produced a result never reuses it. Each entry holds the job, the result and the
 sha256 digest of the result; on reuse the digest is checked and the caller's ``verify(job,
 result)`` (for cheap results: re-simulate and compare) may reject it. A malformed, tampered or
 rejected entry is recomputed and ``warn`` is told so in one line. Entries are written by the
@@ -56,6 +57,14 @@ __all__ = ["run_jobs", "default_workers", "Cache", "CacheWarning", "canonical", 
 #: they are left out of :func:`code_identity` so that editing them keeps the caches.
 _DISPLAY_ONLY = ("cli.py", "commands/", "report.py", "plots.py", "sim/plots.py", "sim/render.py",
                  "geometry/plots.py", "export.py", "_jobs.py", "_fsio.py", "cluster.py")
+
+
+#: Distributions whose release can change a computed number: their versions are part of
+#: :func:`code_identity` (so of every cache key, and of the cluster's worker check). Measured: the
+#: compliance study's rock-pile trials under MuJoCo 4.1.0 and 4.2.0, same code and seeds, give
+#: +15.6 and +10.3 deg/cycle (20-trial means; flat ground the same); SLSQP's path depends on scipy's
+#: implementation and the compiled kernels' rounding on numba and llvmlite.
+COMPUTING_DISTRIBUTIONS = ("numpy", "scipy", "numba", "llvmlite", "mujoco")
 
 
 class CacheWarning(UserWarning):
@@ -122,10 +131,13 @@ def digest(data) -> str:
 
 @lru_cache(maxsize=1)
 def code_identity() -> dict:
-    """The package version and the sha256 of every source file that computes results.
+    """The package version, the sha256 of every source file that computes results, and the versions
+    of the interpreter (and machine architecture) and of :data:`COMPUTING_DISTRIBUTIONS` (None
+    where one is not installed).
 
     Display-only files (:data:`_DISPLAY_ONLY`) are left out. Any other edit of the package's
-    source, or a new version, gives a new identity and so new cache keys.
+    source, a new version, or another release of a library it computes with gives a new identity
+    and so new cache keys.
     """
     from . import __version__
     root = Path(__file__).resolve().parent
@@ -137,7 +149,21 @@ def code_identity() -> dict:
         if any(rel == d or (d.endswith("/") and rel.startswith(d)) for d in _DISPLAY_ONLY):
             continue
         h.update(rel.encode() + b"\0" + p.read_bytes() + b"\0")
-    return {"version": __version__, "source_sha256": h.hexdigest()}
+    return {"version": __version__, "source_sha256": h.hexdigest(), "libraries": library_versions()}
+
+
+def library_versions() -> dict:
+    """``{name: version or None}`` of Python, the machine architecture and
+    :data:`COMPUTING_DISTRIBUTIONS`, read from the installed metadata (nothing is imported)."""
+    import platform
+    from importlib import metadata
+    out = {"python": platform.python_version(), "machine": platform.machine()}
+    for name in COMPUTING_DISTRIBUTIONS:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    return out
 
 
 # --------------------------------------------------------------------------------------------

@@ -189,7 +189,7 @@ def connect(address: str, *, timeout_s: float = 5.0, check_code: bool = True,
         How long to try to reach an existing scheduler, in (0, 600] seconds; then
         :class:`SchedulerError`.
     check_code : bool
-        Refuse workers whose omegaturn code identity (version and source hash,
+        Refuse workers whose omegaturn code identity (version, source hash and library versions,
         :func:`omegaturn._jobs.code_identity`) differs from this process's: their results would
         neither match a local run nor be fit for the cache. Workers that join later are not checked.
     memory_limit : str, optional
@@ -265,6 +265,13 @@ def _check_worker_code(client) -> None:
         raise SchedulerError(f"scheduler: the workers cannot run omegaturn ({show(type(e).__name__ + ': ' + str(e))}); "
                              f"install the same omegaturn on them") from None
     for worker, ident in sorted(theirs.items()):
+        if ident.get("version") == mine["version"] and ident.get("source_sha256") == mine["source_sha256"] \
+                and ident.get("libraries") != mine.get("libraries"):
+            theirs_l, mine_l = ident.get("libraries") or {}, mine.get("libraries") or {}
+            diff = ", ".join(f"{k} {theirs_l.get(k)} (here {mine_l.get(k)})" for k in sorted(set(theirs_l) | set(mine_l))
+                             if theirs_l.get(k) != mine_l.get(k))
+            raise SchedulerError(f"scheduler: worker {show(worker)} computes with other libraries: {show(diff)}; "
+                                 f"install the same versions on every worker (a result depends on them)")
         if ident != mine:
             raise SchedulerError(f"scheduler: worker {show(worker)} runs other omegaturn code (version "
                                  f"{ident.get('version')}, source {ident.get('source_sha256', '')[:12]}) than this "
