@@ -328,7 +328,7 @@ def test_subprocess_encoding_cases(tmp_path, content):
     assert "gait file" in _one_line(err)
 
 
-def test_ctrl_c_stops_within_two_seconds_in_one_line(examples_dir):
+def test_ctrl_c_stops_within_two_seconds_in_one_line(examples_dir, sigint_default):
     """SIGINT in the middle of a long run: exit 130 within 2 s, one line, no traceback.
 
     The child imports the CLI, says "ready" and then runs ``main`` as the ``omegaturn`` script
@@ -338,7 +338,8 @@ def test_ctrl_c_stops_within_two_seconds_in_one_line(examples_dir):
     code = ("import sys; from omegaturn.cli import main; print('ready', flush=True); "
             "sys.exit(main(sys.argv[1:]))")
     proc = subprocess.Popen([sys.executable, "-c", code, "simulate", str(examples_dir / "omega_turn.json"),
-                             "--cycles", "3000"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=_env())
+                             "--cycles", "3000"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=_env(),
+                            preexec_fn=sigint_default)
     try:
         assert proc.stdout.readline() == b"ready\n"
         time.sleep(1.0)

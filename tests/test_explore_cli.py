@@ -46,7 +46,7 @@ def test_help_names_every_flag(capsys):
     assert "127.0.0.1" in out
 
 
-def test_ctrl_c_stops_the_server_quietly():
+def test_ctrl_c_stops_the_server_quietly(sigint_default):
     pytest.importorskip("panel")
     import os
     import signal
@@ -59,7 +59,7 @@ def test_ctrl_c_stops_the_server_quietly():
     env = dict(os.environ, PYTHONPATH=src + os.pathsep + os.environ.get("PYTHONPATH", ""))
     p = subprocess.Popen([sys.executable, "-m", "omegaturn.cli", "explore", "--no-browser", "--port", str(free_port())],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True,
-                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+                         preexec_fn=sigint_default)
     try:
         assert "explorer at http://127.0.0.1:" in p.stdout.readline()
         p.send_signal(signal.SIGINT)

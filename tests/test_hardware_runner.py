@@ -82,7 +82,7 @@ def test_commands_received_equal_export_and_rate_holds():
 
 
 @pytest.mark.parametrize("sig, text", [(signal.SIGINT, "Ctrl-C"), (signal.SIGTERM, "SIGTERM")])
-def test_ctrl_c_and_sigterm_disable_torque(sig, text):
+def test_ctrl_c_and_sigterm_disable_torque(sig, text, sigint_raises):
     with BusEmulator(IDS, model_number=XL.model_number) as emu:
         main_id = threading.main_thread().ident
         done = threading.Event()

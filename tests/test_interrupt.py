@@ -44,10 +44,11 @@ def _children(pid):
     return out
 
 
-def _start(args, tmp_path):
+def _start(args, tmp_path, preexec_fn=None):
     env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
     return subprocess.Popen([sys.executable, "-m", "omegaturn.cli", *args], cwd=tmp_path, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=preexec_fn)
 
 
 def _wait_for_workers(proc, n=2, timeout=120.0):
@@ -73,8 +74,8 @@ COMMANDS = {
 
 
 @pytest.mark.parametrize("name", sorted(COMMANDS))
-def test_ctrl_c_stops_within_2_s_with_one_line_and_no_worker_left(tmp_path, name):
-    proc = _start(COMMANDS[name], tmp_path)
+def test_ctrl_c_stops_within_2_s_with_one_line_and_no_worker_left(tmp_path, name, sigint_default):
+    proc = _start(COMMANDS[name], tmp_path, preexec_fn=sigint_default)
     workers = _wait_for_workers(proc)
     t0 = time.monotonic()
     os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does: the whole foreground group

@@ -101,7 +101,14 @@ def test_cli_json_and_outputs(tmp_path, examples_dir, capsys):
     assert d["trials"] == 2 and d["environment"]["spacing_bl"] == 0.3
     assert gif.stat().st_size > 1000
     with np.load(tmp_path / "t1.npz") as z:  # trial 1's arrays, written atomically under the given name
-        assert z["backbone"].shape[1:] == (10, 3) and json.loads(str(z["metrics"]))["metrics"]["status"] == "ok"
+        zm = json.loads(str(z["metrics"]))["metrics"]
+        assert z["backbone"].shape[1:] == (10, 3)
+    # The file holds the first trial: its metrics are the JSON's first per-trial record. (Not a fixed
+    # status: whether this peg-board trial gets stuck changed between MuJoCo 4.1.0 and 4.2.0.)
+    first = d["per_trial"][0]
+    assert zm["status"] in ("ok", "stuck", "wrong_way", "unstable") and zm["status"] == first["status"]
+    assert zm["rotation_deg_per_cycle"] == first["rotation_deg_per_cycle"] and zm["seed"] == first["seed"]
+    assert d["per_trial"][1]["seed"] != first["seed"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.gif", "scene.xml", "t1.npz"]  # no temporaries
     m = mujoco.MjModel.from_xml_path(str(xml))  # the saved scene opens in MuJoCo
     assert m.nkey == 1 and m.body("module_00") is not None
