@@ -88,6 +88,13 @@ def test_rows_render_with_their_values_and_reasons(tool):
     assert "quick-mode numbers" not in text
 
 
+def test_the_library_versions_of_the_run_are_named(tool):
+    libs = {"python": "3.11.2", "numpy": "2.4.6", "mujoco": "4.2.0", "numba": None}
+    text = tool.render(tool.trim(_results(config={"quick": False, "mode": "full mode", "libraries": libs})))
+    assert "Computed with python 3.11.2, numpy 2.4.6, mujoco 4.2.0." in text.splitlines()[0]
+    assert "Computed with" not in tool.render(tool.trim(_results()))  # an old results file: nothing claimed
+
+
 def test_quick_and_non_default_runs_say_so(tool):
     r = _results(mode="quick mode", config={"quick": True, "method": "height", "seed": 3, "mode": "quick mode"},
                  notes={"mujoco": "physics-engine studies skipped (--no-mujoco)"})

@@ -154,6 +154,12 @@ def test_reproduce_report_files(tmp_path, monkeypatch):
         assert (tmp_path / "report" / f).exists(), f
     html = index.read_text()
     assert "amplitude/theta_max=75/omega" in html and "claims" in html
+    # Which library releases computed it (the MuJoCo rows move with MuJoCo's release).
+    import numpy
+    libs = out["config"]["libraries"]
+    assert libs["numpy"] == numpy.__version__ and "python" in libs and "mujoco" in libs
+    line = f"numpy {numpy.__version__}"
+    assert line in html and line in (tmp_path / "report" / "README.md").read_text()
     # The mode is on the first line and on every table (issue 10: a quick report says it is quick).
     md = (tmp_path / "report" / "README.md").read_text().splitlines()
     assert md[0].startswith("# omegaturn reproduction report (quick mode")

@@ -114,6 +114,9 @@ def render(results: dict) -> str:
     total = (results.get("timings_s") or {}).get("total")
     if total is not None:
         lines[0] += f" The run took {total:.0f} s of wall time on the machine that made it."
+    libs = results["config"].get("libraries")
+    if libs:
+        lines[0] += " Computed with " + ", ".join(f"{k} {v}" for k, v in libs.items() if v is not None) + "."
     lines.append("")
     if results["config"].get("quick"):
         lines += [("**These are quick-mode numbers** (coarser grids and budgets): they show the "

@@ -344,6 +344,15 @@ _INTRO = ("Each row of the paper's robot results beside this project's simulatio
 _HEAD = ["id", "paper (deg)", "simulated (deg)", "difference (deg)", "model", "note"]
 
 
+def libraries_line(config: dict) -> str:
+    """"Python 3.11.2, numpy 2.4.6, ..." from a results config (the MuJoCo rows move with the
+    engine's release: docs/reproduction.md)."""
+    libs = config.get("libraries") or {}
+    if not libs:
+        return "library versions not recorded"
+    return ", ".join(f"{k} {v if v is not None else 'not installed'}" for k, v in libs.items())
+
+
 def _markdown(rows, claims, figures, data):
     mode = data["config"].get("mode", "")
     lines = [f"# omegaturn reproduction report ({mode}; robot {data['config'].get('robot_name', 'uniform-9x14')})", "", data["config"].get("mode_description", ""), "",
@@ -366,6 +375,7 @@ def _markdown(rows, claims, figures, data):
         lines += ["", "## Cache entries recomputed", ""] + [f"- {w}" for w in data["warnings"]]
     lines += ["", f"## Timings (s, {mode})", ""]
     lines += [f"- {k}: {v:.1f}" for k, v in data["timings_s"].items()]
+    lines += ["", "## Computed with", "", libraries_line(data["config"])]
     lines += ["", "## Figures", ""]
     lines += [f"![{c}]({n})  \n{c}" for n, c in figures]
     return "\n".join(lines) + "\n"
@@ -400,7 +410,7 @@ def _html(rows, claims, figures, data):
         h += [f"<li>{esc(w)}</li>" for w in data["warnings"]]
     h.append(f"</ul><h2>Timings (s, {mode})</h2><ul>")
     h += [f"<li>{esc(k)}: {v:.1f}</li>" for k, v in data["timings_s"].items()]
-    h.append("</ul><h2>Figures</h2>")
+    h.append(f"</ul><h2>Computed with</h2><p>{esc(libraries_line(data['config']))}</p><h2>Figures</h2>")
     for n, c in figures:
         h.append(f"<figure><img src='{esc(n)}'><figcaption>{esc(c)}</figcaption></figure>")
     h.append("</body></html>")

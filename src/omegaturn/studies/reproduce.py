@@ -18,7 +18,7 @@ import importlib
 import time
 from dataclasses import dataclass, field
 
-from .._jobs import as_cache
+from .._jobs import as_cache, library_versions
 from .hard_ground import HARD_GROUND_STUDIES, StudyConfig, frequency_turn_sweep, reference_gait_claim
 from .paper import paper_rows
 from .results import PaperRow, StudyResult, _DictView, missing_row
@@ -171,7 +171,8 @@ def reproduce(*, quick: bool = False, method: str = "direct", seed: int = 0, wor
                            config={"quick": quick, "method": method, "seed": seed, "mode": mode_label(quick),
                                    "mode_description": mode_description(quick),
                                    "robot": (Robot() if robot is None else robot).to_dict(),
-                                   "robot_name": robot_name or ("uniform-9x14" if robot is None else "given robot")},
+                                   "robot_name": robot_name or ("uniform-9x14" if robot is None else "given robot"),
+                                   "libraries": library_versions()},
                            warnings=tuple(warnings))
 
 
