@@ -149,3 +149,20 @@ def test_functions_are_short_outside_kernels():
                 if n > 80 and not kernel:
                     long.append(f"{mod}.{node.name}: {n} lines")
     assert not long, long
+
+
+def test_every_kernel_compiles_through_the_one_decorator():
+    """``omegaturn._compiled.njit`` is the package's one way to compile (``cache=True``, no
+    fastmath): no other module imports numba's ``njit``/``jit`` or calls ``numba.njit``."""
+    offenders = []
+    for path in sorted(ROOT.rglob("*.py")):
+        if path.name == "_compiled.py":
+            continue
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.module == "numba":
+                offenders.append(f"{path.relative_to(ROOT)}: from numba import ...")
+            elif isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "numba" \
+                    and node.attr in ("njit", "jit", "vectorize", "guvectorize"):
+                offenders.append(f"{path.relative_to(ROOT)}: numba.{node.attr}")
+    assert not offenders, offenders

@@ -25,19 +25,10 @@ import numpy as np
 
 from ..quasistatic._kernel_common import link_lengths  # a scalar or per-link values -> (N+1,)
 
-try:
-    import numba
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - numba is a declared dependency
-    HAVE_NUMBA = False
+from .._compiled import HAVE_NUMBA
+from .._compiled import njit as _njit  # the package's one numba decorator
 
 __all__ = ["HAVE_NUMBA", "min_clearance", "min_clearance_theta", "window_min_clearance_theta"]
-
-
-def _njit(f):
-    if HAVE_NUMBA:
-        return numba.njit(cache=True)(f)
-    return f  # pragma: no cover
 
 
 @_njit

@@ -3,10 +3,10 @@ fallback in :mod:`.planner`)."""
 
 from __future__ import annotations
 
-from numba import njit
+from .._compiled import njit  # the package's one numba decorator
 
 
-@njit(cache=True)
+@njit
 def links_clear(px, py, radii, a, b, need):
     """True when every segment a[s]-b[s] keeps at least ``need`` from every circle (px, py, radii)."""
     for s in range(a.shape[0]):
