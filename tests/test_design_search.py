@@ -186,3 +186,31 @@ def test_warm_start_from_a_neighbour_is_never_lost(two_seeds):
     r0, _ = rotation_per_cycle([fam.gait(start["x"])], ROBOT, solver=SOLVER)
     assert abs(warm.objective_deg) >= abs(np.degrees(r0[0])) - 1e-9
     assert abs(warm.objective_deg) >= abs(cold.objective_deg) - 1.0
+
+
+def test_screening_with_differences_only_where_asked():
+    # A medium without exact gradients (here: differences forced) is screened only with
+    # screen_fd; the screens are then recorded, and the result is never worse than its best screen
+    # (the granular study's budget asks for it: a screened search found the omega turn's granular
+    # optimum within 0.27 deg over seeds 0-4, the unscreened one 6.5 deg apart).
+    opt = {"n_starts": 6, "n_screen": 6, "n_local": 1, "screen_iter": 3, "max_iter": 6, "phase_samples": 32,
+           "verify_samples": 512, "gradient": "fd"}
+    plain = optimize_two_wave(ROBOT, k_f=1.5, k_o=1.0, seed=2, optimizer=OptimizeSettings(**opt), solver=SOLVER)
+    screened = optimize_two_wave(ROBOT, k_f=1.5, k_o=1.0, seed=2, optimizer=OptimizeSettings(screen_fd=True, **opt),
+                                 solver=SOLVER)
+    assert plain.history["screens"] == []
+    screens = screened.history["screens"]
+    assert len(screens) == 6 and all(r["iterations"] <= 3 for r in screens)
+    assert screened.n_evaluations > plain.n_evaluations
+    best_screen = max(abs(r["screen_deg"]) for r in screens if r["screen_deg"] is not None)
+    assert abs(screened.objective_deg) >= best_screen - 1.0  # the coarse screen's value, refined
+    with pytest.raises(Exception, match="screen_fd: expected true or false"):
+        OptimizeSettings(screen_fd="yes")
+
+
+def test_granular_budget_screens_with_differences_in_full_mode_only():
+    from omegaturn.studies.tasks import optimizer_budget
+    full, quick = optimizer_budget(False, "granular"), optimizer_budget(True, "granular")
+    assert full.screen_fd and full.n_screen == full.n_starts == 48 and full.screen_iter == 20
+    assert quick.n_screen == 0
+    assert not optimizer_budget(False, None).screen_fd  # Coulomb: exact gradients, screened anyway

@@ -431,7 +431,7 @@ def _maximize(make_gait, robot, *, bounds, x0s, medium, seed, optimizer, solver,
     final, jobs = _verified_starts(problem, X, rot, order)
     best_start = next(((f[2], rot[f[1]]) for f in final if np.array_equal(f[2], X[f[1]])), None)
     screens = []
-    if optimizer.n_screen > optimizer.n_local and problem.use_exact_gradient:  # cheap gradients only
+    if optimizer.n_screen > optimizer.n_local and (problem.use_exact_gradient or optimizer.screen_fd):
         screens = _screen(problem, X, rot, order)
         jobs = _refine_jobs(problem, screens) or jobs
         if progress:

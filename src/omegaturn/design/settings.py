@@ -6,7 +6,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .._validate import InputError, check_choice, check_int, check_real
+from .._validate import InputError, check_choice, check_int, check_real, show
 
 __all__ = ["OptimizeSettings"]
 
@@ -29,7 +29,12 @@ class OptimizeSettings:
     n_screen : int
         Screening runs: the best starts (by value) each get ``screen_iter`` SLSQP iterations, and
         the best ``n_local`` of their ends are refined; 0 (or <= ``n_local``) skips screening, and
-        so does a medium without exact gradients (granular RFT: 12 simulations per gradient).
+        so does a medium without exact gradients (granular RFT: 12 simulations per gradient) unless
+        ``screen_fd`` is set.
+    screen_fd : bool
+        Screen with central finite differences where the medium has no exact gradient (about 2x
+        the time of an unscreened granular search; the granular study's budget sets it:
+        :func:`omegaturn.studies.tasks.optimizer_budget`).
     screen_iter : int
         SLSQP iterations of a screening run.
     max_iter : int
@@ -79,6 +84,7 @@ class OptimizeSettings:
     n_starts: int = 48
     n_local: int = 4
     n_screen: int = 48
+    screen_fd: bool = False
     screen_iter: int = 20
     max_iter: int = 80
     ftol: float = 1e-6
@@ -118,6 +124,9 @@ class OptimizeSettings:
         object.__setattr__(self, "tol_deg", check_real("tol_deg", self.tol_deg, 0.0, 90.0, lo_open=True))
         check_choice("linearization", self.linearization, ("axes", "harmonic"))
         check_choice("gradient", self.gradient, ("auto", "exact", "fd"))
+        if not isinstance(self.screen_fd, (bool, np.bool_)):
+            raise InputError(f"screen_fd: expected true or false, got {show(self.screen_fd)}")
+        object.__setattr__(self, "screen_fd", bool(self.screen_fd))
 
     def to_dict(self) -> dict:
         d = asdict(self)

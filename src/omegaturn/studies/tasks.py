@@ -177,8 +177,10 @@ def optimizer_budget(quick: bool, medium: str | None = None):
     mode changes the time (coarser k_o grid, fewer trials), never a row's answer: a budget of 24
     screened starts and 3 full runs missed the default's optimum by 2 to 10 deg on 3 of the 23
     hard-ground conditions (``benchmarks/bench_optimize.py spread``). A medium other than Coulomb
-    (granular RFT: its balance costs about 30 times more and has no exact gradient) keeps the former
-    budgets without screening: 48 starts and 6 local runs, or 12 and 1 for ``quick``.
+    (granular RFT: its balance costs about 30 times more and has no exact gradient) gets 48 starts,
+    every one screened by 20 SLSQP iterations with finite differences, and 6 local runs (about 2x
+    the time of the unscreened search, which ended 68.8 to 75.3 deg over seeds 0-4 for the omega
+    turn; screened: docs/reproduction.md), or 12 unscreened starts and 1 local run for ``quick``.
 
     Parameters
     ----------
@@ -189,9 +191,9 @@ def optimizer_budget(quick: bool, medium: str | None = None):
     """
     from ..design import OptimizeSettings
     if getattr(parse_medium(medium), "closed_form", "") != "isotropic-coulomb":
-        # finite-difference gradients: no screening, the former budgets
+        # finite-difference gradients: screened with differences in full mode, unscreened quick
         return (OptimizeSettings(n_starts=12, n_local=1, max_iter=40, n_screen=0) if quick
-                else OptimizeSettings(n_starts=48, n_local=6, n_screen=0))
+                else OptimizeSettings(n_starts=48, n_local=6, n_screen=48, screen_fd=True))
     return OptimizeSettings()  # quick too: a smaller budget moved 3 of 23 conditions by 2-10 deg
 
 
