@@ -214,3 +214,11 @@ def test_granular_budget_screens_with_differences_in_full_mode_only():
     assert full.screen_fd and full.n_screen == full.n_starts == 48 and full.screen_iter == 20
     assert quick.n_screen == 0
     assert not optimizer_budget(False, None).screen_fd  # Coulomb: exact gradients, screened anyway
+
+
+def test_cli_optimize_screens_a_granular_medium_with_differences():
+    from omegaturn.commands.optimize import screened_for
+    from omegaturn.media import Coulomb, parse_medium
+    base = OptimizeSettings()
+    assert screened_for(base, parse_medium("granular")).screen_fd is True
+    assert screened_for(base, Coulomb()) is base  # exact gradients: screened as it is

@@ -116,6 +116,16 @@ def _print_summary(res, args):
     print(f"wrote {args.output}")
 
 
+def screened_for(optimizer, law):
+    """The settings for ``law``: a medium without exact gradients (granular RFT) screens its starts
+    with finite differences, as the granular study does (unscreened, the omega turn's granular
+    optimum moved by 6.5 deg between seeds; docs/concepts/optimizer.md)."""
+    import dataclasses
+    if getattr(law, "closed_form", "") != "isotropic-coulomb" and not optimizer.screen_fd:
+        return dataclasses.replace(optimizer, screen_fd=True)
+    return optimizer
+
+
 def run(args) -> int:
     from ..design import FAMILIES, optimize_two_wave
     from ..media import parse_medium
@@ -127,6 +137,7 @@ def run(args) -> int:
     k_f = 1.5 if args.k_f is None else args.k_f
     k_o = 1.0 if args.k_o is None else args.k_o
     law = parse_medium(args.medium)
+    optimizer = screened_for(optimizer, law)
     solver = solver_settings(args)
     output_path(args)
     written: list = []

@@ -32,7 +32,7 @@ class OptimizeSettings:
         so does a medium without exact gradients (granular RFT: 12 simulations per gradient) unless
         ``screen_fd`` is set.
     screen_fd : bool
-        Screen with central finite differences where the medium has no exact gradient (about 2x
+        Screen with central finite differences where the medium has no exact gradient (2 to 3 times
         the time of an unscreened granular search; the granular study's budget sets it:
         :func:`omegaturn.studies.tasks.optimizer_budget`).
     screen_iter : int

@@ -178,7 +178,7 @@ def optimizer_budget(quick: bool, medium: str | None = None):
     screened starts and 3 full runs missed the default's optimum by 2 to 10 deg on 3 of the 23
     hard-ground conditions (``benchmarks/bench_optimize.py spread``). A medium other than Coulomb
     (granular RFT: its balance costs about 30 times more and has no exact gradient) gets 48 starts,
-    every one screened by 20 SLSQP iterations with finite differences, and 6 local runs (about 2x
+    every one screened by 20 SLSQP iterations with finite differences, and 6 local runs (2 to 3 times
     the time of the unscreened search, which ended 68.8 to 75.3 deg over seeds 0-4 for the omega
     turn; screened: docs/reproduction.md), or 12 unscreened starts and 1 local run for ``quick``.
 
