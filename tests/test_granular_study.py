@@ -88,6 +88,25 @@ def test_paper_rows_are_keyed_by_the_papers_ids(study):
     assert d["paper_rows"][0]["simulated_deg"] == 70.0
 
 
+def test_full_rows_are_sure_and_quick_rows_say_they_are_not(study):
+    # Quick mode's granular search is unscreened (12 starts, 1 local run): measured 6.8 deg below
+    # the full run's screened optimum for the omega turn, so its rows name themselves unsure.
+    res, _ = study
+    assert all(r.optimizer_note is None for r in res.paper_rows)
+    mp = pytest.MonkeyPatch()
+    mp.setattr(gs, "run_tasks", fake_run_tasks)
+    mp.setattr(gs, "_refine_all", fake_refine_all)
+    try:
+        quick = gs.granular_study(medium="granular", quick=True)
+    finally:
+        mp.undo()
+    rows = {r.id: r for r in quick.paper_rows}
+    assert rows["granular/omega"].simulated_deg == 70.0
+    for rid in ("granular/omega", "granular/offset"):
+        assert rows[rid].optimizer_note == gs.QUICK_GRANULAR_NOTE and "unsure" in rows[rid].optimizer_note
+    assert rows["granular/geometric"].optimizer_note is None  # no value, a reason instead
+
+
 def test_ratio_and_claims(study):
     res, calls = study
     assert res.data["ratio"]["omega_granular_over_hard_ground"] == pytest.approx(70.0 / 100.0)

@@ -281,7 +281,8 @@ def granular_study(*, robot: Robot | None = None, medium: str | None = None, qui
     transfer = {name: _transfer(by[(name, "hard_ground")], robot, law) for name in GAITS}
     ratio = _ratio(by, transfer)
     return StudyResult(
-        name="granular", rows=tuple(_rows(by, spec)), paper_rows=tuple(_paper_rows(by, transfer, law, spec)),
+        name="granular", rows=tuple(_rows(by, spec)),
+        paper_rows=tuple(_unsure_if_quick(_paper_rows(by, transfer, law, spec), quick)),
         claims=tuple(_claims(by, ratio)),
         config={"quick": quick, "seed": seed, "method": method, "medium_spec": spec},
         data={"medium": law.describe(), "medium_spec": spec, "sensitivity": _sensitivity(law, by, robot),
@@ -380,6 +381,22 @@ def _paper_rows(by, transfer, law, spec) -> list[PaperRow]:
             reason=("the optimization did not produce a feasible gait whose force balance "
                     f"converged in the granular medium ({r.get('message')})")))
     return out
+
+
+#: What a quick-mode granular row says of itself (issue 12: a smaller budget names the rows it is
+#: unsure of). Measured 2026-12-24: quick gave the omega turn 68.5 and the geometric turn 32.9 deg
+#: where the full run's screened search gives 75.3 and 34.2 (docs/reproduction.md).
+QUICK_GRANULAR_NOTE = ("quick mode: an unscreened granular search (12 starts, 1 local run), which can end "
+                       "several degrees below the full run's screened optimum; unsure, run without --quick")
+
+
+def _unsure_if_quick(rows, quick: bool) -> list[PaperRow]:
+    """In quick mode every row with a value says it is unsure (:data:`QUICK_GRANULAR_NOTE`)."""
+    import dataclasses
+    if not quick:
+        return list(rows)
+    return [dataclasses.replace(r, optimizer_note="; ".join(x for x in (r.optimizer_note, QUICK_GRANULAR_NOTE) if x))
+            if r.simulated_deg is not None else r for r in rows]
 
 
 def _ratio(by, transfer) -> dict:
