@@ -23,10 +23,10 @@ import math
 
 import numpy as np
 
-from ..quasistatic._kernel_common import link_lengths  # a scalar or per-link values -> (N+1,)
-
+# the package's one numba decorator; link_lengths: a scalar or per-link values -> (N+1,)
 from .._compiled import HAVE_NUMBA
-from .._compiled import njit as _njit  # the package's one numba decorator
+from .._compiled import njit as _njit
+from ..quasistatic._kernel_common import link_lengths
 
 __all__ = ["HAVE_NUMBA", "min_clearance", "min_clearance_theta", "window_min_clearance_theta"]
 
