@@ -2,13 +2,19 @@
 
     .venv/bin/python benchmarks/bench_optimize.py timing [--repeat 3]   # one N = 8 run, both methods
     .venv/bin/python benchmarks/bench_optimize.py gradient              # exact gradient vs differences
+    .venv/bin/python benchmarks/bench_optimize.py gradient --medium granular   # the implicit gradient
+    .venv/bin/python benchmarks/bench_optimize.py timing --medium granular     # implicit vs fd search
     .venv/bin/python benchmarks/bench_optimize.py spread [--seeds 10]   # seed spread, study conditions
 
 ``timing``: wall time of one ``optimize_two_wave`` of the N = 8 omega turn (k_f = 1.5, k_o = 1,
 theta_max = 90 deg, seed 0, default budget, direct method, one core) with the exact gradients,
 and in the same run with the previous method's settings (``PREVIOUS``: 12 stencil gaits per
 gradient, 128 constraint windows, 48 starts and 6 local runs, no screening), the ratio between them, optimum, evaluations and winning
-start. ``gradient``: time per gradient and agreement with central differences on random gaits.
+start; with ``--medium granular`` the granular study's full budget with the implicit-function
+gradient (the default there) and with differences of the simulator (``gradient="fd"``, screened
+with differences as before). ``gradient``: time per gradient and agreement with central
+differences on random gaits (``--medium``: the law; granular RFT and the other laws without the
+closed form take the implicit gradient).
 ``spread``: for each hard-ground condition of the studies, the optimum over ``--seeds`` seeds at
 the study budgets (default and ``--quick``): min, max, spread, and the worst seed's gap to the best
 value any budget found. Every section prints the load average: timings on a loaded machine are
@@ -18,6 +24,7 @@ not comparable to an idle one (compare the ratios measured in the same run).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
@@ -32,7 +39,7 @@ import numpy as np
 from omegaturn import Robot
 from omegaturn.design import OptimizeSettings, TwoWaveFamily, optimize_two_wave
 from omegaturn.design.problem import Problem, Tally
-from omegaturn.media import Coulomb
+from omegaturn.media import Coulomb, parse_medium
 from omegaturn.quasistatic import SolverSettings
 from omegaturn.studies.tasks import optimizer_budget
 
@@ -60,17 +67,25 @@ def warm_up():
                       optimizer=OptimizeSettings(n_starts=2, n_local=1, max_iter=2))
 
 
-def timing(repeat: int, seed: int):
+def timing(repeat: int, seed: int, medium: str = "coulomb"):
     robot = Robot(n_joints=8, theta_max=np.pi / 2)
     print(f"== timing: optimize_two_wave N = 8, k_f = 1.5, k_o = 1, theta_max = 90 deg, seed {seed}, "
-          f"default budget, one core ({load()})")
+          f"medium {medium}, {'default' if medium == 'coulomb' else 'the study full'} budget, one core ({load()})")
     warm_up()
+    law = parse_medium(medium)
+    if medium == "coulomb":
+        variants = (("exact gradients (default)", OptimizeSettings()),
+                    ("previous method (fd, 128 windows)", OptimizeSettings(**PREVIOUS)))
+    else:
+        budget = optimizer_budget(False, medium)
+        variants = (("implicit gradients (default)", budget),
+                    ("differences of the simulator (fd)", dataclasses.replace(budget, gradient="fd")))
     rows = {}
-    for name, kw in (("exact gradients (default)", {}), ("previous method (fd, 128 windows)", PREVIOUS)):
+    for name, opt in variants:
         times, cpu = [], []
         for _ in range(max(1, repeat)):
             t, c = time.perf_counter(), time.process_time()
-            res = optimize_two_wave(robot, k_f=1.5, k_o=1.0, seed=seed, optimizer=OptimizeSettings(**kw))
+            res = optimize_two_wave(robot, k_f=1.5, k_o=1.0, seed=seed, medium=law, optimizer=opt)
             times.append(time.perf_counter() - t)
             cpu.append(time.process_time() - c)
         rows[name] = min(cpu)
@@ -78,19 +93,20 @@ def timing(repeat: int, seed: int):
               f"{res.n_evaluations:5d} gaits  start {res.selected_start}  "
               f"{res.history.get('distinct_optima')} distinct optima")
     a, b = rows.values()
-    print(f"  CPU-time ratio previous / exact: {b / a:.1f}x ({load()} after; the CPU time of this one "
-          f"process is what an idle core would take, up to cache effects)")
+    print(f"  CPU-time ratio {list(rows)[1].split(' (')[0]} / {list(rows)[0].split(' (')[0]}: {b / a:.1f}x ({load()} after; "
+          f"the CPU time of this one process is what an idle core would take, up to cache effects)")
 
 
-def gradient(n: int):
+def gradient(n: int, medium: str = "coulomb"):
     robot = Robot(n_joints=8, theta_max=np.pi / 2)
     fam = TwoWaveFamily.for_robot(robot, k_f=1.5, k_o=1.0)
-    solver = SolverSettings(tol=1e-12)
-    pr = Problem(fam, robot, Coulomb(), solver, OptimizeSettings())
+    tol = 1e-12 if medium == "coulomb" else 1e-10  # granular RFT takes a minute per gait to reach 1e-12
+    pr = Problem(fam, robot, parse_medium(medium), SolverSettings(tol=tol), OptimizeSettings())
     rng = np.random.default_rng(0)
     sb = fam.sample_box
     pr.rotation_and_gradient(sb.mean(1), Tally())
-    print(f"== gradient of the rotation per cycle, N = 8 two-wave, random gaits, tol 1e-12 ({load()})")
+    print(f"== gradient of the rotation per cycle, N = 8 two-wave, medium {medium} ({pr.gradient_path} "
+          f"gradient), random gaits, tol {tol:g} ({load()})")
     te = tf = 0.0
     errs = []
     for _ in range(n):
@@ -107,11 +123,13 @@ def gradient(n: int):
         tf += (time.process_time() - t) / 2
         rich = (4 * fd[1] - fd[0]) / 3  # Richardson: the h^2 term of the differences removed
         errs.append(np.abs(g - rich).max() / np.abs(g).max())
-    print(f"  exact (value + gradient, one solve): {1e3 * te / n:6.2f} ms CPU per gait")
+    print(f"  {pr.gradient_path} (value + gradient, one solve): {1e3 * te / n:6.2f} ms CPU per gait")
     print(f"  central differences (12 solves):     {1e3 * tf / n:6.2f} ms CPU per gait")
     print(f"  max relative difference to Richardson-extrapolated differences over {n} gaits: "
-          f"{max(errs):.1e} (median {np.median(errs):.1e})")
-    clearance_check(pr, rng, n)
+          f"{max(errs):.1e} (median {np.median(errs):.1e}; above 1e-6: {sum(e > 1e-6 for e in errs)}, "
+          f"above 1e-3: {sum(e > 1e-3 for e in errs)})")
+    if medium == "coulomb":
+        clearance_check(pr, rng, n)
 
 
 def clearance_check(pr, rng, n):
@@ -232,11 +250,13 @@ def main():
     ap.add_argument("--conditions", default="", help="spread: only these rows, as N:k_f:k_o:theta_max_deg "
                     "separated by commas (default: all 23)")
     ap.add_argument("--gaits", type=int, default=20, help="gradient: random gaits (default 20)")
+    ap.add_argument("--medium", default="coulomb", help="timing, gradient: the medium (default coulomb; "
+                    "granular: the implicit gradient)")
     args = ap.parse_args()
     if args.what == "timing":
-        timing(args.repeat, args.seed)
+        timing(args.repeat, args.seed, args.medium)
     elif args.what == "gradient":
-        gradient(args.gaits)
+        gradient(args.gaits, args.medium)
     else:
         conds = [tuple(float(v) if i else int(v) for i, v in enumerate(c.split(":")))
                  for c in args.conditions.split(",") if c] or None

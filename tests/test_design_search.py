@@ -208,17 +208,37 @@ def test_screening_with_differences_only_where_asked():
         OptimizeSettings(screen_fd="yes")
 
 
-def test_granular_budget_screens_with_differences_in_full_mode_only():
+def test_granular_budget_screens_every_start_in_full_mode_only():
     from omegaturn.studies.tasks import optimizer_budget
     full, quick = optimizer_budget(False, "granular"), optimizer_budget(True, "granular")
-    assert full.screen_fd and full.n_screen == full.n_starts == 48 and full.screen_iter == 20
+    # 96 starts: 48 left the k_o = 0 two-wave turn 4.1 deg low for one seed of five (optimizer.md)
+    assert full.n_screen == full.n_starts == 96 and full.screen_iter == 20 and full.n_local == 6
+    assert full.gradient == "auto"  # the implicit gradient (screen_fd only if "fd" is asked for)
     assert quick.n_screen == 0
     assert not optimizer_budget(False, None).screen_fd  # Coulomb: exact gradients, screened anyway
 
 
-def test_cli_optimize_screens_a_granular_medium_with_differences():
+def test_cli_optimize_takes_the_granular_budget_except_what_the_user_gave():
     from omegaturn.commands.optimize import screened_for
     from omegaturn.media import Coulomb, parse_medium
-    base = OptimizeSettings()
-    assert screened_for(base, parse_medium("granular")).screen_fd is True
+    from omegaturn.studies.tasks import optimizer_budget
+    base, study = OptimizeSettings(), optimizer_budget(False, "granular")
+    g = screened_for(base, parse_medium("granular"))
+    assert (g.n_starts, g.n_screen, g.n_local, g.screen_fd) == (study.n_starts, study.n_screen, study.n_local, True)
+    mine = screened_for(OptimizeSettings(n_starts=10, n_local=2), parse_medium("granular"), starts_given=True,
+                        local_given=True)
+    assert (mine.n_starts, mine.n_screen, mine.n_local) == (10, 10, 2)  # every given start screened
     assert screened_for(base, Coulomb()) is base  # exact gradients: screened as it is
+
+
+def test_a_granular_search_is_screened_with_its_implicit_gradient():
+    # Granular RFT has the implicit-function gradient, so its starts are screened without
+    # screen_fd, and the result is never worse than its best screen.
+    from omegaturn.media import parse_medium
+    opt = OptimizeSettings(n_starts=3, n_screen=3, n_local=1, screen_iter=3, max_iter=6, phase_samples=32,
+                           verify_samples=512)
+    res = optimize_two_wave(ROBOT, k_f=1.5, k_o=1.0, seed=1, optimizer=opt, medium=parse_medium("granular"))
+    screens = res.history["screens"]
+    assert len(screens) == 3 and all(r["iterations"] <= 3 for r in screens)
+    best_screen = max(abs(r["screen_deg"]) for r in screens if r["screen_deg"] is not None)
+    assert res.feasible and abs(res.objective_deg) >= best_screen - 1.0

@@ -39,23 +39,28 @@ def problem(n_joints=8, k_f=1.5, k_o=1.0, theta_max=90 * DEG, solver=TIGHT, **kw
 
 @pytest.mark.parametrize("n_joints,k_f,k_o", [(8, 1.5, 1.0), (6, 1.0, 0.5), (7, 2.0, 0.0)])
 def test_rotation_gradient_matches_finite_differences(n_joints, k_f, k_o):
-    pr = problem(n_joints, k_f, k_o)
-    rng = np.random.default_rng(n_joints)
+    # relative 1e-6 of the gradient's size: the smooth case (O(h^4) truncation ~1e-9 and solver
+    # noise ~1e-8); measured 1e-9 .. 3e-8.
+    assert checked_against_differences(problem(n_joints, k_f, k_o), n_joints, 4, h=1e-4) >= 3
+
+
+def checked_against_differences(pr, seed, n, h):
+    """Gradients of ``n`` random gaits of ``pr`` against Richardson-extrapolated differences of the
+    simulator (step ``h``), within 1e-6 of the gradient's size; returns how many converged."""
+    rng = np.random.default_rng(seed)
     sb = pr.family.sample_box
     checked = 0
-    for _ in range(4):
+    for _ in range(n):
         x = rng.uniform(sb[:, 0], sb[:, 1])
         rot, g, ok = pr.rotation_and_gradient(x, Tally())
-        if not ok:  # the 1e-12 residual is out of reach at this gait; nothing to compare
+        if not ok:  # the tight residual is out of reach at this gait; nothing to compare
             continue
         r0, _ = rotation_per_cycle(pr.family.gait(x), pr.robot, pr.medium, pr.solver)
         assert rot == r0  # the same solve as the simulator's
-        fd = richardson(lambda z: pr.rotation(pr.gaits([z]), Tally())[0], x)[0]
-        # relative 1e-6 of the gradient's size: the smooth case (O(h^4) truncation ~1e-9 and
-        # solver noise ~1e-8); measured 1e-9 .. 3e-8.
+        fd = richardson(lambda z: pr.rotation(pr.gaits([z]), Tally())[0], x, h=h)[0]
         assert np.abs(g - fd).max() <= 1e-6 * np.abs(g).max()
         checked += 1
-    assert checked >= 3
+    return checked
 
 
 def test_gradient_of_every_parameter_is_used():
@@ -147,15 +152,41 @@ def test_constraint_jacobian_with_per_joint_limits_matches_finite_differences():
     assert np.abs(J - Jfd).max() < 1e-6 * max(1.0, np.abs(J).max())
 
 
-def test_other_media_fall_back_to_differences_and_exact_is_refused():
+def test_other_media_take_the_implicit_gradient_and_exact_is_refused():
     robot = Robot(n_joints=6, theta_max=80 * DEG)
     fam = TwoWaveFamily.for_robot(robot, k_f=1.5, k_o=1.0)
     granular = Problem(fam, robot, parse_medium("granular"), SolverSettings(), OptimizeSettings())
-    assert granular.exact_gradient is False and granular.use_exact_gradient is False
+    assert granular.exact_gradient is False and granular.gradient_path == "implicit"
+    assert granular.use_exact_gradient is True
+    assert Problem(fam, robot, parse_medium("granular"), SolverSettings(),
+                   OptimizeSettings(gradient="fd")).gradient_path == "fd"
     refused = Problem(fam, robot, parse_medium("granular"), SolverSettings(), OptimizeSettings(gradient="exact"))
     with pytest.raises(ValueError, match="gradient"):
         _ = refused.use_exact_gradient
+    coulomb = Problem(fam, robot, Coulomb(), SolverSettings(), OptimizeSettings(gradient="implicit"))
+    with pytest.raises(ValueError, match="gradient: 'implicit'"):  # the links path has the closed form
+        _ = coulomb.gradient_path
+    assert Problem(fam, robot, Coulomb(), SolverSettings(), OptimizeSettings()).gradient_path == "exact"
     assert Problem(fam, robot, Coulomb(), SolverSettings(), OptimizeSettings(gradient="fd")).use_exact_gradient is False
+
+
+# The implicit-function gradient of laws without the closed form (granular RFT, viscous,
+# anisotropic Coulomb) against Richardson-extrapolated differences of the simulator, at the
+# default smoothing (the force derivatives are the law's own Jacobian, so a quadrature point at
+# the smoothing scale is differentiated as exactly as any other; differencing the residual at
+# fixed xi instead was off by up to 13 % there, measured). Tolerance 1e-10 keeps the simulator's
+# noise (residual / step) far below the bound; measured 3e-11 .. 4.5e-9 relative to the
+# gradient's size, bound 1e-6.
+IMPLICIT = SolverSettings(tol=1e-10)
+
+
+@pytest.mark.parametrize("spec", ["granular", "viscous", "anisotropic"])
+def test_implicit_gradient_matches_finite_differences(spec):
+    robot = Robot(n_joints=7, theta_max=90 * DEG)
+    fam = TwoWaveFamily.for_robot(robot, k_f=1.5, k_o=1.0)
+    pr = Problem(fam, robot, parse_medium(spec), IMPLICIT, OptimizeSettings())
+    assert pr.gradient_path == "implicit"
+    assert checked_against_differences(pr, 3, 3, h=1e-5) >= 2
 
 
 def test_still_shape_has_zero_rotation_and_gradient():

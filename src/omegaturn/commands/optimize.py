@@ -35,8 +35,8 @@ def register(sub):
                         "(the paper's iterative height-function method)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts, integer >= 0 (default 0)")
     p.add_argument("--workers", type=int, default=None, help="processes for the local runs (default 1)")
-    p.add_argument("--starts", type=int, default=None, help="starts, a scrambled Sobol set (default 48)")
-    p.add_argument("--local", type=int, default=None, help="screened starts refined at full resolution (default 4)")
+    p.add_argument("--starts", type=int, default=None, help="starts, a scrambled Sobol set, every one screened (default 48; 96 in a granular medium)")
+    p.add_argument("--local", type=int, default=None, help="screened starts refined at full resolution (default 4; 6 in a granular medium)")
     p.add_argument("--min-joint-margin-deg", type=float, default=None, metavar="DEG",
                    help="required margin to the joint limit at every instant (default 0)")
     p.add_argument("--min-clearance-m", type=float, default=None, metavar="M",
@@ -116,14 +116,23 @@ def _print_summary(res, args):
     print(f"wrote {args.output}")
 
 
-def screened_for(optimizer, law):
-    """The settings for ``law``: a medium without exact gradients (granular RFT) screens its starts
-    with finite differences, as the granular study does (unscreened, the omega turn's granular
-    optimum moved by 6.5 deg between seeds; docs/concepts/optimizer.md)."""
+def screened_for(optimizer, law, *, starts_given: bool = False, local_given: bool = False):
+    """The settings for ``law``: a medium without the closed-form gradient (granular RFT) takes the
+    granular study's full budget (96 starts, every one screened, 6 full runs:
+    :data:`omegaturn.studies.tasks.IMPLICIT_MEDIUM_BUDGET`; with 48 starts one seed of five left
+    the k_o = 0 turn 4 deg low, docs/concepts/optimizer.md), except the counts the user gave."""
     import dataclasses
-    if getattr(law, "closed_form", "") != "isotropic-coulomb" and not optimizer.screen_fd:
-        return dataclasses.replace(optimizer, screen_fd=True)
-    return optimizer
+
+    from ..studies.tasks import IMPLICIT_MEDIUM_BUDGET
+    if getattr(law, "closed_form", "") == "isotropic-coulomb":
+        return optimizer
+    kw = dict(IMPLICIT_MEDIUM_BUDGET)
+    if starts_given:
+        kw.pop("n_starts")
+        kw["n_screen"] = optimizer.n_starts
+    if local_given:
+        kw.pop("n_local")
+    return dataclasses.replace(optimizer, **kw)
 
 
 def run(args) -> int:
@@ -137,7 +146,7 @@ def run(args) -> int:
     k_f = 1.5 if args.k_f is None else args.k_f
     k_o = 1.0 if args.k_o is None else args.k_o
     law = parse_medium(args.medium)
-    optimizer = screened_for(optimizer, law)
+    optimizer = screened_for(optimizer, law, starts_given=args.starts is not None, local_given=args.local is not None)
     solver = solver_settings(args)
     output_path(args)
     written: list = []

@@ -27,7 +27,8 @@ from ..gaits.base import phase_grid
 from ..geometry.feasibility import clearance, gait_margins, phase_margins, window_clearance, zoom_minima
 from ..media import ForceLaw
 from ..quasistatic import SolverSettings, rotation_per_cycle
-from ..quasistatic.gradient import has_exact_gradient, rotation_and_gradient_later
+from ..quasistatic.gradient import (has_exact_gradient, has_implicit_gradient, implicit_rotation_and_gradient_later,
+                                    rotation_and_gradient_later)
 from ..robot import Robot, joint_limit_margin
 from ._clearance_grad import clearance_and_gradient
 from .parameters import GaitFamily
@@ -249,19 +250,43 @@ class Problem:
 
     @property
     def exact_gradient(self) -> bool:
-        """Whether the objective has the exact (implicit-function) gradient of
-        :mod:`omegaturn.quasistatic.gradient` (isotropic Coulomb friction); otherwise finite
-        differences are used."""
+        """Whether the objective has the closed-form implicit-function gradient of
+        :mod:`omegaturn.quasistatic.gradient` (isotropic Coulomb friction on the links)."""
         return has_exact_gradient(self.medium, self.solver)
 
     @property
-    def use_exact_gradient(self) -> bool:
-        """:attr:`exact_gradient` unless ``optimizer.gradient`` is "fd" (and required when "exact")."""
+    def gradient_path(self) -> str:
+        """How the local runs differentiate the rotation: "exact" (closed form, isotropic Coulomb),
+        "implicit" (the implicit-function gradient of any law, its residual differenced along the
+        parameter directions: :func:`~omegaturn.quasistatic.gradient.implicit_rotation_and_gradient_later`)
+        or "fd" (central differences of the simulator), from ``optimizer.gradient``: "auto" takes
+        the first that applies; "exact" and "implicit" require theirs."""
         mode = self.optimizer.gradient
-        if mode == "exact" and not self.exact_gradient:
+        if mode == "fd":
+            return "fd"
+        if mode in ("auto", "exact") and self.exact_gradient:
+            return "exact"
+        if mode == "exact":
             raise InputError("gradient: 'exact' needs isotropic Coulomb friction (--medium coulomb) and "
-                             "the compiled solver; use 'auto' or 'fd'")
-        return mode != "fd" and self.exact_gradient
+                             "the compiled solver; use 'auto', 'implicit' or 'fd'")
+        if has_implicit_gradient(self.medium, self.solver) and not self._links_path:
+            return "implicit"
+        if mode == "implicit":
+            raise InputError("gradient: 'implicit' needs a law solved on the body's elements (not "
+                             "isotropic Coulomb on the links, which has 'exact'); use 'auto' or 'fd'")
+        return "fd"
+
+    @property
+    def _links_path(self) -> bool:
+        from ..quasistatic.balance import CYCLE_BACKENDS, have_numba
+        path = CYCLE_BACKENDS.get((getattr(self.medium, "closed_form", ""), self.solver.backend))
+        return path is not None and self.solver.frame == "mean" and have_numba()
+
+    @property
+    def use_exact_gradient(self) -> bool:
+        """Whether the local runs use an implicit-function gradient ("exact" or "implicit" in
+        :attr:`gradient_path`) rather than differences of the simulator."""
+        return self.gradient_path != "fd"
 
     def rotation_and_gradient(self, x, tally: Tally) -> tuple[float, np.ndarray, bool]:
         """Rotation per cycle (rad) of ``family.gait(x)``, its exact gradient (D,) and convergence
@@ -295,7 +320,10 @@ class Problem:
         except InputError as e:
             raise Failure(f"a candidate is not a valid gait: {e}") from None
         th, dth, J, dJ = self.family.angle_jacobian(x, _grid(self.solver.n_steps, True))
-        rot, ok, gradient = rotation_and_gradient_later(th, dth, self.robot, self.solver)
+        if self.gradient_path == "implicit":
+            rot, ok, gradient = implicit_rotation_and_gradient_later(th, dth, self.robot, self.medium, self.solver)
+        else:
+            rot, ok, gradient = rotation_and_gradient_later(th, dth, self.robot, self.solver)
         return rot, ok, lambda: gradient(J, dJ)
 
     def rotation(self, gaits, tally: Tally) -> tuple[np.ndarray, np.ndarray]:

@@ -123,7 +123,7 @@ class OptimizeSettings:
         object.__setattr__(self, "gamma_max", check_real("gamma_max", self.gamma_max, 0.0, 10.0))
         object.__setattr__(self, "tol_deg", check_real("tol_deg", self.tol_deg, 0.0, 90.0, lo_open=True))
         check_choice("linearization", self.linearization, ("axes", "harmonic"))
-        check_choice("gradient", self.gradient, ("auto", "exact", "fd"))
+        check_choice("gradient", self.gradient, ("auto", "exact", "implicit", "fd"))
         if not isinstance(self.screen_fd, (bool, np.bool_)):
             raise InputError(f"screen_fd: expected true or false, got {show(self.screen_fd)}")
         object.__setattr__(self, "screen_fd", bool(self.screen_fd))

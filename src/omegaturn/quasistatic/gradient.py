@@ -44,9 +44,12 @@ event, and there finite differences with steps above ``eps`` disagree with the e
 A step with no shape change (``speed`` 0: the kernel returns ``xi = 0``) has derivative 0.
 
 Only isotropic Coulomb friction (``closed_form == "isotropic-coulomb"``) in the mean frame with a
-compiled kernel has this path; other laws (granular RFT: its balance is solved by a globalized
-Newton iteration on a force law without a convex potential) keep finite differences
-(:mod:`omegaturn.design.problem`).
+compiled kernel has this path. Every other law (granular RFT, whose balance is solved by a
+globalized Newton iteration on a force law without a convex potential; viscous; anisotropic
+Coulomb) has :func:`implicit_rotation_and_gradient_later`: the same theorem applied to the
+balance as a root rather than a minimum, with the force derivatives from the law's own Jacobian
+(``tests/test_gradient.py``: 3e-11 to 4.5e-9 relative to Richardson-extrapolated differences at
+the default smoothing).
 """
 
 from __future__ import annotations
@@ -58,7 +61,8 @@ from .balance import ISOTROPIC_COULOMB, have_numba
 from .scaling import power_of_two_inverse
 from .settings import GRAVITY, SolverSettings
 
-__all__ = ["rotation_gradient", "rotation_and_gradient_later", "has_exact_gradient", "COMPLEX_STEP"]
+__all__ = ["rotation_gradient", "rotation_and_gradient_later", "has_exact_gradient", "COMPLEX_STEP",
+           "implicit_rotation_and_gradient_later", "has_implicit_gradient", "IMPLICIT_FD_STEP"]
 
 #: Complex step (relative to order-one inputs): far below any truncation, far above underflow.
 COMPLEX_STEP = 1e-30
@@ -155,3 +159,134 @@ def rotation_and_gradient_later(theta, dtheta, robot: Robot, solver: SolverSetti
         return -h * np.einsum("ptk,tk->p", dg, lam)
 
     return rot, converged, gradient
+
+
+#: Step of the central differences of the body's elements (positions, shape velocities, tangents)
+#: along a parameter's direction in :func:`implicit_rotation_and_gradient_later` (relative to
+#: order-one angles; the geometry is smooth at the scale of the shape, so truncation, of order
+#: ``step^2``, and rounding, of order ``1e-16 / step``, both stay near 1e-10 relative).
+IMPLICIT_FD_STEP = 1e-5
+
+
+def has_implicit_gradient(medium, solver: SolverSettings, support=None) -> bool:
+    """Whether :func:`implicit_rotation_and_gradient_later` applies: any force law with a Jacobian
+    (every law of :mod:`omegaturn.media`), full support.
+
+    Parameters
+    ----------
+    medium : object
+        The force law; it must have ``forces(v, t, w, smooth=..., jacobian=True)``.
+    solver : SolverSettings
+        Any frame and backend.
+    support : ndarray, shape (T, N+1), optional
+        The implicit path needs None (full support: the loads do not depend on the parameters).
+    """
+    return support is None and callable(getattr(medium, "forces", None))
+
+
+def implicit_rotation_and_gradient_later(theta, dtheta, robot: Robot, medium, solver: SolverSettings, *,
+                                         step: float = IMPLICIT_FD_STEP):
+    """Rotation per cycle of any force law, and its implicit-function gradient when asked for.
+
+    The balance of each time step is a root of the wrench ``R(xi; q) = 0`` (:mod:`.residual`), with
+    the forces at the final smoothing speed, ``q`` the shape and its rate. Wherever its Jacobian
+    ``J = dR/dxi`` (the solver's Newton matrix) is regular the implicit function theorem gives
+    ``J dxi/dp = -dR/dp`` for the root the solver found; no convex potential is needed (granular
+    RFT's balance is not a minimizer, but it is a root). The rotation per cycle
+    ``h sum_k omega_k`` then has ``dR/dp = -h sum_k lambda_k . dR_k/dp`` with ``J_k^T lambda_k =
+    e_omega``: one 3x3 solve per step. ``dR_k/dp`` at the solution (``xi`` held fixed) is the
+    chain rule through each element's force: the elements' derivatives along the parameter
+    directions (positions, shape velocities and tangent angles: central differences of the
+    geometry, which is smooth at the scale of the shape), the law's own velocity Jacobian
+    ``dF/dv``, its tangent-angle derivative ``J F - dF/dv J v`` (every law here depends on the
+    velocity relative to the element's tangent, ``F(v, R t) = R F(R^-1 v, t)``) and its derivative
+    in the smoothing speed, which moves with the shape (a relative difference of 1e-4 of it). No
+    solve: a gradient costs the geometry of 2P shapes and two force evaluations, against a full
+    simulation per stencil point for differences of the simulator, and it carries no solver noise.
+    Differencing the residual itself at fixed ``xi`` would not do: an element whose velocity sits
+    at the smoothing scale (1e-6 of the body's speed) makes it nonlinear far below any usable step
+    (off by up to 13 %, measured); the law's Jacobian has no such step.
+
+    Parameters
+    ----------
+    theta, dtheta : (T, N) joint angles (rad) and phase rates at the ``T = solver.n_steps`` step
+        midpoints.
+    robot : Robot
+    medium : ForceLaw
+        Any law (:func:`has_implicit_gradient`).
+    solver : SolverSettings
+    step : float
+        Difference step of the geometry along the parameter directions (:data:`IMPLICIT_FD_STEP`).
+
+    Returns
+    -------
+    rotation : float (rad), the same number as :func:`~omegaturn.quasistatic.rotation_per_cycle`;
+    converged : bool; gradient : callable, which maps ``theta_jac`` and ``dtheta_jac`` (P, T, N) to
+    the derivatives (P,) (rad per unit parameter).
+    """
+    from .simulation import cycle_twists
+    theta = np.asarray(theta, dtype=float)
+    dtheta = np.asarray(dtheta, dtype=float)
+    bv, el = cycle_twists(theta, dtheta, robot, medium, solver)
+    if el is None:
+        raise ValueError("the implicit gradient needs the element path: isotropic Coulomb solved on the "
+                         "links has its exact gradient (rotation_and_gradient_later)")
+    rot = float(bv.xi[:, 2].sum() * (2 * np.pi / theta.shape[0]))
+
+    def gradient(theta_jac, dtheta_jac):
+        return _implicit_gradient(theta, dtheta, np.asarray(theta_jac, dtype=float),
+                                  np.asarray(dtheta_jac, dtype=float), bv.xi, el, robot, medium, solver, step)
+
+    return rot, bool(np.all(bv.converged)), gradient
+
+
+def _implicit_gradient(theta, dtheta, theta_jac, dtheta_jac, xi, el, robot, medium, solver, step):
+    """The derivatives (P,) of :func:`implicit_rotation_and_gradient_later` at its solution ``xi``
+    (T, 3), elements ``el``."""
+    from .balance import _law_schedule
+    from .elements import body_elements
+    from .residual import element_velocities, problem_scales, wrench_jacobian
+    from .scaling import scale_loads
+    T, P = theta.shape[0], theta_jac.shape[0]
+    # The solver's dimensionless units (.scaling): the same exact power-of-two factors for the
+    # solution and for every shifted shape, so only the units change, not the root.
+    fl = power_of_two_inverse(np.max(np.abs(el.p))) if el.p.size else 1.0
+    w = scale_loads(el.w, medium)
+    xs = np.array(xi, dtype=float)
+    xs[:, :2] *= fl
+    p, u, t = el.p * fl, el.u * fl, el.t
+    # Geometry: central differences of the elements along each parameter's direction (smooth at
+    # the scale of the shape, so accurate to step^2).
+    sh = body_elements(theta[None] + step * np.concatenate([theta_jac, -theta_jac]),
+                       dtheta[None] + step * np.concatenate([dtheta_jac, -dtheta_jac]),
+                       robot, n_quad=solver.n_quad, frame=solver.frame)
+    dp, du = fl * (sh.p[:P] - sh.p[P:]) / (2 * step), fl * (sh.u[:P] - sh.u[P:]) / (2 * step)
+    dt = (sh.t[:P] - sh.t[P:]) / (2 * step)
+    speed, _ = problem_scales(p, u, w)
+    dspeed = (problem_scales(fl * sh.p[:P], fl * sh.u[:P], w)[0]
+              - problem_scales(fl * sh.p[P:], fl * sh.u[P:], w)[0]) / (2 * step)  # (P, T)
+    eps = _law_schedule(medium, solver)[0][-1]
+    v = element_velocities(xs, p, u)
+    F, dFdv = medium.forces(v, t, w, smooth=(eps * speed)[..., None], jacobian=True)
+    # Forces: the law's Jacobian in v; in the tangent's angle phi by the laws' invariance under a
+    # rotation of both v and t (F(v, R t) = R F(R^-1 v, t): dF/dphi = J F - dF/dv J v); in the
+    # smoothing speed by a relative difference of it (the force is smooth in it at its own scale).
+    rel = 1e-4
+    dF_dlog = (medium.forces(v, t, w, smooth=(eps * speed * (1 + rel))[..., None])
+               - medium.forces(v, t, w, smooth=(eps * speed * (1 - rel))[..., None])) / (2 * rel)
+    perp = lambda a: np.stack([-a[..., 1], a[..., 0]], -1)  # noqa: E731 - J a, a quarter turn
+    dphi = np.sum(perp(t) * dt, -1)  # (P, T, E)
+    dv = xs[None, :, None, 2:3] * perp(dp) + du - dphi[..., None] * perp(v)
+    still = speed <= 0.0  # steps without shape change: xi = 0, no derivative
+    dlog = np.where(still, 0.0, dspeed / np.where(still, 1.0, speed))
+    dF = np.einsum("teij,ptej->ptei", dFdv, dv) + dphi[..., None] * perp(F) + dF_dlog * dlog[..., None, None]
+    cross = lambda a, b: a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]  # noqa: E731
+    dR = np.stack([dF[..., 0].sum(-1), dF[..., 1].sum(-1),
+                   (cross(dp, F) + cross(p, dF)).sum(-1)], -1)  # (P, T, 3)
+    J = wrench_jacobian(dFdv, p)  # (T, 3, 3)
+    still |= np.all(xi == 0.0, -1)
+    J[still] = np.eye(3)
+    lam = np.linalg.solve(np.swapaxes(J, -1, -2),
+                          np.broadcast_to(np.array([0.0, 0.0, 1.0]), (T, 3))[..., None])[..., 0]
+    dR[:, still] = 0.0
+    return -(2 * np.pi / T) * np.einsum("ptk,tk->p", dR, lam)

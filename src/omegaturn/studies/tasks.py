@@ -172,15 +172,22 @@ def condition_robot(robot: Robot, n_joints: int, theta_max_deg: float) -> Robot:
                        link_modules=resize(robot.link_modules))
 
 
+#: The full budget of a search in a medium without the closed-form gradient (granular RFT), see
+#: :func:`optimizer_budget`; ``omegaturn optimize`` takes it for such a medium too.
+IMPLICIT_MEDIUM_BUDGET = {"n_starts": 96, "n_local": 6, "n_screen": 96, "screen_fd": True}
+
+
 def optimizer_budget(quick: bool, medium: str | None = None):
     """Optimizer budget of a study task: the optimizer's defaults, for ``quick`` too, so that quick
     mode changes the time (coarser k_o grid, fewer trials), never a row's answer: a budget of 24
     screened starts and 3 full runs missed the default's optimum by 2 to 10 deg on 3 of the 23
     hard-ground conditions (``benchmarks/bench_optimize.py spread``). A medium other than Coulomb
-    (granular RFT: its balance costs about 30 times more and has no exact gradient) gets 48 starts,
-    every one screened by 20 SLSQP iterations with finite differences, and 6 local runs (2 to 3 times
-    the time of the unscreened search, which ended 68.8 to 75.3 deg over seeds 0-4 for the omega
-    turn; screened: docs/reproduction.md), or 12 unscreened starts and 1 local run for ``quick``.
+    (granular RFT: its balance costs about 30 times more, and its gradient is the implicit one)
+    gets 96 starts, every one screened by 20 SLSQP iterations, and 6 local runs: unscreened the
+    omega turn ended 68.8 to 75.3 deg over seeds 0-4; 48 screened starts left the two-wave k_o = 0
+    turn at 66.6 deg for seed 0 against 70.7 for seeds 1-4, and 96 give 70.68 to 70.74 for all five
+    (docs/concepts/optimizer.md). ``quick``: 12 unscreened starts and 1 local run, and the rows
+    say they are unsure.
 
     Parameters
     ----------
@@ -191,9 +198,9 @@ def optimizer_budget(quick: bool, medium: str | None = None):
     """
     from ..design import OptimizeSettings
     if getattr(parse_medium(medium), "closed_form", "") != "isotropic-coulomb":
-        # finite-difference gradients: screened with differences in full mode, unscreened quick
+        # implicit gradients: every start screened in full mode (differences too, if asked for)
         return (OptimizeSettings(n_starts=12, n_local=1, max_iter=40, n_screen=0) if quick
-                else OptimizeSettings(n_starts=48, n_local=6, n_screen=48, screen_fd=True))
+                else OptimizeSettings(**IMPLICIT_MEDIUM_BUDGET))
     return OptimizeSettings()  # quick too: a smaller budget moved 3 of 23 conditions by 2-10 deg
 
 
