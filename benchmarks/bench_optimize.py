@@ -39,7 +39,7 @@ import numpy as np
 from omegaturn import Robot
 from omegaturn.design import OptimizeSettings, TwoWaveFamily, optimize_two_wave
 from omegaturn.design.problem import Problem, Tally
-from omegaturn.media import Coulomb, parse_medium
+from omegaturn.media import parse_medium
 from omegaturn.quasistatic import SolverSettings
 from omegaturn.studies.tasks import optimizer_budget
 
