@@ -186,7 +186,7 @@ def test_implicit_gradient_matches_finite_differences(spec):
     fam = TwoWaveFamily.for_robot(robot, k_f=1.5, k_o=1.0)
     pr = Problem(fam, robot, parse_medium(spec), IMPLICIT, OptimizeSettings())
     assert pr.gradient_path == "implicit"
-    assert checked_against_differences(pr, 3, 3, h=1e-5) >= 2
+    assert checked_against_differences(pr, 3, 2, h=1e-5) == 2
 
 
 def test_still_shape_has_zero_rotation_and_gradient():

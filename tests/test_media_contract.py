@@ -1,8 +1,8 @@
 """Contract test over every registered medium (the ForceLaw contract of ``media/base.py``).
 
 For each law of the registry, built with its defaults: forces and Jacobians have the promised
-shapes and are finite, the force is odd in the velocity and proportional to the load, the
-Jacobian is the derivative of the force, a convex law's dissipation is its potential, the force
+shapes and are finite, the force is odd in the velocity and proportional to the load, a rotation
+of velocity and element rotates the force, the Jacobian is the derivative of the force, a convex law's dissipation is its potential, the force
 scale is a positive number, and the same input gives the same result.
 """
 
@@ -74,6 +74,19 @@ def test_jacobian_is_the_derivative(law):
         Jk = (law.forces(v + dv, t, w, smooth=sm) - law.forces(v - dv, t, w, smooth=sm)) / (2 * h)
         # Central differences: O(h^2 |F'''|) with speeds >= ~1e-2 here, so 1e-5 relative.
         assert np.max(np.abs(J[..., :, k] - Jk)) <= 1e-5 * np.max(np.abs(J))
+
+
+def test_a_rotation_of_velocity_and_element_rotates_the_force(law):
+    # F(R v, R t) = R F(v, t): a law sees the velocity relative to its element, never a fixed
+    # direction of the plane (the body frame turns with the body). The implicit-function
+    # gradient's tangent-angle derivative, J F - dF/dv J v, rests on it
+    # (omegaturn.quasistatic.gradient). Rounding: 1e-13.
+    v, t, w, sm = _inputs(np.random.default_rng(6))
+    F = law.forces(v, t, w, smooth=sm)
+    for a in (0.3, 2.0, -1.1):
+        R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+        FR = law.forces(v @ R.T, t @ R.T, w, smooth=sm)
+        assert np.max(np.abs(FR - F @ R.T)) <= 1e-13 * np.max(np.abs(F))
 
 
 def test_convex_dissipation_is_the_potential(law):

@@ -14,8 +14,10 @@ The contract (``tests/test_media_contract.py`` checks every registered law): the
 proportional to the load ``w`` (a force per unit load times ``w``); point symmetric,
 ``F(-v, -t) = -F(v, t)`` (reversing the motion and the element's orientation); odd in ``v``
 alone, ``F(-v, t) = -F(v, t)``, unless the law declares ``odd_in_velocity = False`` (a skin whose
-forward and backward friction differ); resistive (``F . v < 0``); and a pure function of its
-arguments. :meth:`ForceLaw.force_scale` is its typical magnitude per unit load at unit speed,
+forward and backward friction differ); resistive (``F . v < 0``); a function of the velocity
+relative to the element, ``F(R v, R t) = R F(v, t)`` for every rotation ``R`` (the implicit-function
+gradient of :mod:`omegaturn.quasistatic.gradient` differentiates through the tangent by it); and
+a pure function of its arguments. :meth:`ForceLaw.force_scale` is its typical magnitude per unit load at unit speed,
 which the solver uses to work in units where the forces are of order one (any scale of the loads
 or of the law's coefficients gives the same motion).
 
