@@ -263,8 +263,13 @@ def _implicit_gradient(theta, dtheta, theta_jac, dtheta_jac, xi, el, robot, medi
     dp, du = fl * (sh.p[:P] - sh.p[P:]) / (2 * step), fl * (sh.u[:P] - sh.u[P:]) / (2 * step)
     dt = (sh.t[:P] - sh.t[P:]) / (2 * step)
     speed, _ = problem_scales(p, u, w)
-    dspeed = (problem_scales(fl * sh.p[:P], fl * sh.u[:P], w)[0]
-              - problem_scales(fl * sh.p[P:], fl * sh.u[P:], w)[0]) / (2 * step)  # (P, T)
+    # The speed scale sqrt(sum w |u|^2 / sum w) (.residual.problem_scales), differentiated: the
+    # loads do not move (full support).
+    wsum = w.sum(-1)
+    wsum = np.where(wsum > 0, wsum, 1.0)
+    still = speed <= 0.0  # steps without shape change: xi = 0, no derivative
+    dspeed = np.einsum("te,pte->pt", w, u[None, ..., 0] * du[..., 0] + u[None, ..., 1] * du[..., 1]) / (
+        wsum * np.where(still, 1.0, speed))  # (P, T)
     eps = _law_schedule(medium, solver)[0][-1]
     v = element_velocities(xs, p, u)
     F, dFdv = medium.forces(v, t, w, smooth=(eps * speed)[..., None], jacobian=True)
@@ -277,9 +282,10 @@ def _implicit_gradient(theta, dtheta, theta_jac, dtheta_jac, xi, el, robot, medi
     perp = lambda a: np.stack([-a[..., 1], a[..., 0]], -1)  # noqa: E731 - J a, a quarter turn
     dphi = np.sum(perp(t) * dt, -1)  # (P, T, E)
     dv = xs[None, :, None, 2:3] * perp(dp) + du - dphi[..., None] * perp(v)
-    still = speed <= 0.0  # steps without shape change: xi = 0, no derivative
     dlog = np.where(still, 0.0, dspeed / np.where(still, 1.0, speed))
-    dF = np.einsum("teij,ptej->ptei", dFdv, dv) + dphi[..., None] * perp(F) + dF_dlog * dlog[..., None, None]
+    dF = np.stack([dFdv[..., 0, 0] * dv[..., 0] + dFdv[..., 0, 1] * dv[..., 1],
+                   dFdv[..., 1, 0] * dv[..., 0] + dFdv[..., 1, 1] * dv[..., 1]], -1)
+    dF = dF + dphi[..., None] * perp(F) + dF_dlog * dlog[..., None, None]
     cross = lambda a, b: a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]  # noqa: E731
     dR = np.stack([dF[..., 0].sum(-1), dF[..., 1].sum(-1),
                    (cross(dp, F) + cross(p, dF)).sum(-1)], -1)  # (P, T, 3)
