@@ -385,9 +385,11 @@ def _paper_rows(by, transfer, law, spec) -> list[PaperRow]:
 
 #: What a quick-mode granular row says of itself (issue 12: a smaller budget names the rows it is
 #: unsure of). Measured 2026-12-24: quick gave the omega turn 68.5 and the geometric turn 32.9 deg
-#: where the full run's screened search gives 75.3 and 34.2 (docs/reproduction.md).
+#: where the full run's screened search gives 75.3 and 34.2, and 60.5 and 33.0 once its local run
+#: took the implicit gradient (docs/reproduction.md).
 QUICK_GRANULAR_NOTE = ("quick mode: an unscreened granular search (12 starts, 1 local run), which can end "
-                       "several degrees below the full run's screened optimum; unsure, run without --quick")
+                       "well below the full run's screened optimum (15 deg for the omega turn); unsure, "
+                       "run without --quick")
 
 
 def _unsure_if_quick(rows, quick: bool) -> list[PaperRow]:
