@@ -298,3 +298,21 @@ def test_gradients_asked_for_later_are_the_same_numbers():
     c, J = pr.constraints_and_jacobian_later(x, extra, far=0.5)
     c2, J2 = pr.constraints_and_jacobian(x, extra, far=0.5)
     assert np.array_equal(c, c2) and np.array_equal(J(), J2)
+
+
+def test_without_numba_coulomb_takes_the_numpy_links_and_differences(monkeypatch):
+    # Without numba isotropic Coulomb is solved by the links' numpy twin, which builds no elements:
+    # neither the closed form (compiled) nor the implicit path applies, so the search differences
+    # the simulator instead of failing.
+    import omegaturn.quasistatic.gradient as gradient_module
+    import omegaturn.quasistatic.simulation as simulation_module
+    monkeypatch.setattr(simulation_module, "have_numba", lambda: False)
+    monkeypatch.setattr(gradient_module, "have_numba", lambda: False)
+    robot = Robot(n_joints=6, theta_max=80 * DEG)
+    fam = TwoWaveFamily.for_robot(robot, k_f=1.5, k_o=1.0)
+    assert Problem(fam, robot, Coulomb(), SolverSettings(), OptimizeSettings()).gradient_path == "fd"
+    # with numba, or on the element points (numpy backend), the paths are the closed form and the
+    # implicit one
+    monkeypatch.undo()
+    assert Problem(fam, robot, Coulomb(), SolverSettings(), OptimizeSettings()).gradient_path == "exact"
+    assert Problem(fam, robot, Coulomb(), SolverSettings(backend="numpy"), OptimizeSettings()).gradient_path == "implicit"

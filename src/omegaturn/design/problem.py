@@ -257,8 +257,8 @@ class Problem:
     @property
     def gradient_path(self) -> str:
         """How the local runs differentiate the rotation: "exact" (closed form, isotropic Coulomb),
-        "implicit" (the implicit-function gradient of any law, its residual differenced along the
-        parameter directions: :func:`~omegaturn.quasistatic.gradient.implicit_rotation_and_gradient_later`)
+        "implicit" (the implicit-function gradient of any law solved on the body's elements, through
+        the law's own Jacobian: :func:`~omegaturn.quasistatic.gradient.implicit_rotation_and_gradient_later`)
         or "fd" (central differences of the simulator), from ``optimizer.gradient``: "auto" takes
         the first that applies; "exact" and "implicit" require theirs."""
         mode = self.optimizer.gradient
@@ -269,18 +269,12 @@ class Problem:
         if mode == "exact":
             raise InputError("gradient: 'exact' needs isotropic Coulomb friction (--medium coulomb) and "
                              "the compiled solver; use 'auto', 'implicit' or 'fd'")
-        if has_implicit_gradient(self.medium, self.solver) and not self._links_path:
+        if has_implicit_gradient(self.medium, self.solver):
             return "implicit"
         if mode == "implicit":
             raise InputError("gradient: 'implicit' needs a law solved on the body's elements (not "
                              "isotropic Coulomb on the links, which has 'exact'); use 'auto' or 'fd'")
         return "fd"
-
-    @property
-    def _links_path(self) -> bool:
-        from ..quasistatic.balance import CYCLE_BACKENDS, have_numba
-        path = CYCLE_BACKENDS.get((getattr(self.medium, "closed_form", ""), self.solver.backend))
-        return path is not None and self.solver.frame == "mean" and have_numba()
 
     @property
     def use_exact_gradient(self) -> bool:

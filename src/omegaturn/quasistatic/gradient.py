@@ -169,19 +169,22 @@ IMPLICIT_FD_STEP = 1e-5
 
 
 def has_implicit_gradient(medium, solver: SolverSettings, support=None) -> bool:
-    """Whether :func:`implicit_rotation_and_gradient_later` applies: any force law with a Jacobian
-    (every law of :mod:`omegaturn.media`), full support.
+    """Whether :func:`implicit_rotation_and_gradient_later` applies: a law solved on the body's
+    elements (every law of :mod:`omegaturn.media` but isotropic Coulomb on the links, which has
+    :func:`rotation_and_gradient_later`), full support.
 
     Parameters
     ----------
     medium : object
         The force law; it must have ``forces(v, t, w, smooth=..., jacobian=True)``.
     solver : SolverSettings
-        Any frame and backend.
+        Its backend and frame choose the solver's path
+        (:func:`~omegaturn.quasistatic.simulation.builds_elements`).
     support : ndarray, shape (T, N+1), optional
         The implicit path needs None (full support: the loads do not depend on the parameters).
     """
-    return support is None and callable(getattr(medium, "forces", None))
+    from .simulation import builds_elements
+    return support is None and callable(getattr(medium, "forces", None)) and builds_elements(medium, solver)
 
 
 def implicit_rotation_and_gradient_later(theta, dtheta, robot: Robot, medium, solver: SolverSettings, *,

@@ -49,6 +49,27 @@ def _gait_arrays(gaits, tau):
     return th, dth, sup
 
 
+def _joint_angle_kernel(law, solver: SolverSettings):
+    """The kernel that solves ``law`` straight from the joint angles (:data:`.balance.CYCLE_BACKENDS`,
+    mean frame), or None when :func:`cycle_twists` builds the body's elements and solves on them."""
+    path = CYCLE_BACKENDS.get((getattr(law, "closed_form", ""), solver.backend))
+    return path if path is not None and solver.frame == "mean" and (path is cycle_links or have_numba()) else None
+
+
+def builds_elements(law, solver: SolverSettings) -> bool:
+    """Whether :func:`cycle_twists` solves ``law`` on the body's elements (and returns them), rather
+    than in a kernel straight from the joint angles (isotropic Coulomb on the links).
+
+    Parameters
+    ----------
+    law : ForceLaw
+        The medium.
+    solver : SolverSettings
+        Its backend and frame choose the path.
+    """
+    return _joint_angle_kernel(law, solver) is None
+
+
 def cycle_twists(theta_mid, dtheta_mid, robot: Robot, law: ForceLaw, solver: SolverSettings | None = None,
                  support_mid=None, *, settings: SolverSettings | None = None, polish: bool = True):
     """Body velocities at the step midpoints of one cycle, and the elements used.
@@ -81,8 +102,8 @@ def cycle_twists(theta_mid, dtheta_mid, robot: Robot, law: ForceLaw, solver: Sol
         The elements used; None when a compiled path built them internally.
     """
     solver = solver_argument(solver, settings, "cycle_twists")
-    path = CYCLE_BACKENDS.get((getattr(law, "closed_form", ""), solver.backend))
-    if path is not None and solver.frame == "mean" and (path is cycle_links or have_numba()):
+    path = _joint_angle_kernel(law, solver)
+    if path is not None:
         # Dimensionless problem: body length and total weight of order one (see .scaling).
         fl = power_of_two_inverse(robot.body_length_m)
         fw = power_of_two_inverse(robot.masses.sum() * GRAVITY)
