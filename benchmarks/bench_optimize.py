@@ -4,6 +4,7 @@
     .venv/bin/python benchmarks/bench_optimize.py gradient              # exact gradient vs differences
     .venv/bin/python benchmarks/bench_optimize.py gradient --medium granular   # the implicit gradient
     .venv/bin/python benchmarks/bench_optimize.py timing --medium granular     # implicit vs fd search
+    .venv/bin/python benchmarks/bench_optimize.py spread --medium granular --seeds 5
     .venv/bin/python benchmarks/bench_optimize.py spread [--seeds 10]   # seed spread, study conditions
 
 ``timing``: wall time of one ``optimize_two_wave`` of the N = 8 omega turn (k_f = 1.5, k_o = 1,
@@ -173,12 +174,16 @@ def continuation_order(conds):
     return sorted(conds, key=lambda c: (-c[0], c[1] != 1.5, c[1], -c[3], abs(c[2] - 1.0)))
 
 
-def _run(cond, seed, budget, x0s):
+#: The granular study's two-wave conditions (omega, k_o = 0 and geometric), for ``--medium granular``.
+GRANULAR_CONDITIONS = [(8, 1.5, 1.0, 90.0), (8, 1.5, 0.0, 90.0), (8, 1.5, 1.5, 90.0)]
+
+
+def _run(cond, seed, budget, x0s, medium=None):
     N, kf, ko, th = cond
     robot = Robot(n_joints=N, theta_max=np.radians(th))
-    opt = optimizer_budget(budget == "quick")
+    opt = optimizer_budget(budget == "quick", medium)
     t = time.process_time()
-    r = optimize_two_wave(robot, k_f=kf, k_o=ko, seed=seed, optimizer=opt, x0s=x0s)
+    r = optimize_two_wave(robot, k_f=kf, k_o=ko, seed=seed, optimizer=opt, x0s=x0s, medium=parse_medium(medium))
     cpu = time.process_time() - t
     warm = r.selected_start is not None and x0s is not None and r.selected_start < len(x0s)
     x = TwoWaveFamily.for_robot(robot, k_f=kf, k_o=ko).vector(r.gait) if r.gait is not None else None
@@ -186,11 +191,13 @@ def _run(cond, seed, budget, x0s):
         r.history.get("confirmations", 0) < 2, x
 
 
-def spread(seeds: int, budgets, conds=None):
+def spread(seeds: int, budgets, conds=None, medium=None):
     """The seed-spread table: ``budgets`` among default, quick and cont (the default budget warm-
-    started from the neighbours' optima, :func:`neighbours`)."""
-    conds = CONDITIONS if conds is None else conds
-    print(f"== seed spread over {seeds} seeds, hard-ground conditions of the studies ({load()})")
+    started from the neighbours' optima, :func:`neighbours`); ``medium`` a spec (None: Coulomb, the
+    hard-ground conditions; granular: :data:`GRANULAR_CONDITIONS` at the granular study's budget)."""
+    conds = (CONDITIONS if medium is None else GRANULAR_CONDITIONS) if conds is None else conds
+    where = "hard-ground" if medium is None else f"{medium}"
+    print(f"== seed spread over {seeds} seeds, {where} conditions of the studies ({load()})")
     warm_up()
     print(f"  {'N':>2} {'k_f':>4} {'k_o':>5} {'th_max':>6} | " + " | ".join(
         f"{b:>7}: min    max    spread  gap  CPU s  optima warm" for b in budgets))
@@ -208,7 +215,7 @@ def spread(seeds: int, budgets, conds=None):
                 x0s = None
                 if b == "cont":
                     x0s = [optima[(n, s)] for n in neighbours(cond, {k[0] for k in optima}) if optima.get((n, s)) is not None] or None
-                val, cpu, n_opt, warm, uns, x = _run(cond, s, "quick" if b == "quick" else "default", x0s)
+                val, cpu, n_opt, warm, uns, x = _run(cond, s, "quick" if b == "quick" else "default", x0s, medium)
                 if b == "cont":
                     optima[(cond, s)] = x
                 v.append(val)
@@ -250,8 +257,8 @@ def main():
     ap.add_argument("--conditions", default="", help="spread: only these rows, as N:k_f:k_o:theta_max_deg "
                     "separated by commas (default: all 23)")
     ap.add_argument("--gaits", type=int, default=20, help="gradient: random gaits (default 20)")
-    ap.add_argument("--medium", default="coulomb", help="timing, gradient: the medium (default coulomb; "
-                    "granular: the implicit gradient)")
+    ap.add_argument("--medium", default="coulomb", help="timing, gradient, spread: the medium (default "
+                    "coulomb; granular: the implicit gradient, and spread over the granular study's conditions)")
     args = ap.parse_args()
     if args.what == "timing":
         timing(args.repeat, args.seed, args.medium)
@@ -260,7 +267,7 @@ def main():
     else:
         conds = [tuple(float(v) if i else int(v) for i, v in enumerate(c.split(":")))
                  for c in args.conditions.split(",") if c] or None
-        spread(args.seeds, args.budgets.split(","), conds)
+        spread(args.seeds, args.budgets.split(","), conds, None if args.medium == "coulomb" else args.medium)
 
 
 if __name__ == "__main__":
