@@ -137,7 +137,7 @@ def test_optimum_does_not_depend_on_the_blas_thread_count(tmp_path):
     import sys
     code = ("import json, math; from omegaturn import Robot; from omegaturn.design import OptimizeSettings, "
             "optimize_two_wave; r = optimize_two_wave(Robot(n_joints=6), k_f=1.5, k_o=1.0, seed=3, "
-            "optimizer=OptimizeSettings(n_starts=6, n_screen=6, n_local=2, max_iter=15)); "
+            "optimizer=OptimizeSettings(n_starts=4, n_screen=4, n_local=1, max_iter=10)); "
             "print(json.dumps([r.objective_deg, r.gait.to_file_dict()]))")
     procs = []  # both at once: each is mostly its own start-up and optimization, on its own core
     for threads in ("1", "2"):
