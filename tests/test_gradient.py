@@ -316,3 +316,14 @@ def test_without_numba_coulomb_takes_the_numpy_links_and_differences(monkeypatch
     monkeypatch.undo()
     assert Problem(fam, robot, Coulomb(), SolverSettings(), OptimizeSettings()).gradient_path == "exact"
     assert Problem(fam, robot, Coulomb(), SolverSettings(backend="numpy"), OptimizeSettings()).gradient_path == "implicit"
+
+
+def test_implicit_gradient_in_the_head_frame_of_a_robot_with_unequal_links():
+    # The other body frame and per-link lengths and masses go through the same chain rule (the
+    # elements' geometry is differenced in whatever frame the solver uses); measured 6e-8 and 2e-9.
+    robot = Robot(n_joints=5, theta_max=90 * DEG, link_lengths_m=(0.08, 0.06, 0.07, 0.05, 0.07, 0.06),
+                  link_masses_kg=(0.3, 0.2, 0.25, 0.2, 0.2, 0.35))
+    fam = TwoWaveFamily.for_robot(robot, k_f=1.5, k_o=1.0)
+    pr = Problem(fam, robot, parse_medium("granular"), SolverSettings(tol=1e-10, frame="head"), OptimizeSettings())
+    assert pr.gradient_path == "implicit"
+    assert checked_against_differences(pr, 5, 2, h=1e-5) == 2
