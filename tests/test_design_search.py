@@ -219,16 +219,16 @@ def test_granular_budget_screens_every_start_in_full_mode_only():
 
 
 def test_cli_optimize_takes_the_granular_budget_except_what_the_user_gave():
-    from omegaturn.commands.optimize import screened_for
+    from omegaturn.commands.optimize import budget_for
     from omegaturn.media import Coulomb, parse_medium
     from omegaturn.studies.tasks import optimizer_budget
     base, study = OptimizeSettings(), optimizer_budget(False, "granular")
-    g = screened_for(base, parse_medium("granular"))
+    g = budget_for(base, parse_medium("granular"))
     assert (g.n_starts, g.n_screen, g.n_local, g.screen_fd) == (study.n_starts, study.n_screen, study.n_local, True)
-    mine = screened_for(OptimizeSettings(n_starts=10, n_local=2), parse_medium("granular"), starts_given=True,
+    mine = budget_for(OptimizeSettings(n_starts=10, n_local=2), parse_medium("granular"), starts_given=True,
                         local_given=True)
     assert (mine.n_starts, mine.n_screen, mine.n_local) == (10, 10, 2)  # every given start screened
-    assert screened_for(base, Coulomb()) is base  # exact gradients: screened as it is
+    assert budget_for(base, Coulomb()) is base  # exact gradients: screened as it is
 
 
 def test_a_granular_search_is_screened_with_its_implicit_gradient():

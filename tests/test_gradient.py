@@ -318,6 +318,17 @@ def test_without_numba_coulomb_takes_the_numpy_links_and_differences(monkeypatch
     assert Problem(fam, robot, Coulomb(), SolverSettings(backend="numpy"), OptimizeSettings()).gradient_path == "implicit"
 
 
+def test_implicit_gradient_follows_the_smoothing_speed():
+    # At the default smoothing (1e-6 of the body's speed) the smoothing speed's own dependence on
+    # the shape hardly shows; raised to 0.1 it does: dropping that term leaves 2e-3 and 7e-3 here,
+    # with it 5e-11 and 1e-10 (measured).
+    robot = Robot(n_joints=7, theta_max=90 * DEG)
+    fam = TwoWaveFamily.for_robot(robot, k_f=1.5, k_o=1.0)
+    pr = Problem(fam, robot, parse_medium("granular"), SolverSettings(tol=1e-10, eps_stages=(0.3, 0.1)),
+                 OptimizeSettings())
+    assert checked_against_differences(pr, 3, 2, h=1e-5) == 2
+
+
 def test_implicit_gradient_in_the_head_frame_of_a_robot_with_unequal_links():
     # The other body frame and per-link lengths and masses go through the same chain rule (the
     # elements' geometry is differenced in whatever frame the solver uses); measured 6e-8 and 2e-9.

@@ -116,7 +116,7 @@ def _print_summary(res, args):
     print(f"wrote {args.output}")
 
 
-def screened_for(optimizer, law, *, starts_given: bool = False, local_given: bool = False):
+def budget_for(optimizer, law, *, starts_given: bool = False, local_given: bool = False):
     """The settings for ``law``: a medium without the closed-form gradient (granular RFT) takes the
     granular study's full budget (96 starts, every one screened, 6 full runs:
     :data:`omegaturn.studies.tasks.IMPLICIT_MEDIUM_BUDGET`; with 48 starts one seed of five left
@@ -146,7 +146,7 @@ def run(args) -> int:
     k_f = 1.5 if args.k_f is None else args.k_f
     k_o = 1.0 if args.k_o is None else args.k_o
     law = parse_medium(args.medium)
-    optimizer = screened_for(optimizer, law, starts_given=args.starts is not None, local_given=args.local is not None)
+    optimizer = budget_for(optimizer, law, starts_given=args.starts is not None, local_given=args.local is not None)
     solver = solver_settings(args)
     output_path(args)
     written: list = []

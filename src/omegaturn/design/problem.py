@@ -254,13 +254,14 @@ class Problem:
         :mod:`omegaturn.quasistatic.gradient` (isotropic Coulomb friction on the links)."""
         return has_exact_gradient(self.medium, self.solver)
 
-    @property
+    @functools.cached_property
     def gradient_path(self) -> str:
         """How the local runs differentiate the rotation: "exact" (closed form, isotropic Coulomb),
         "implicit" (the implicit-function gradient of any law solved on the body's elements, through
         the law's own Jacobian: :func:`~omegaturn.quasistatic.gradient.implicit_rotation_and_gradient_later`)
         or "fd" (central differences of the simulator), from ``optimizer.gradient``: "auto" takes
-        the first that applies; "exact" and "implicit" require theirs."""
+        the first that applies; "exact" and "implicit" require theirs. Decided once per problem
+        (every evaluated point asks)."""
         mode = self.optimizer.gradient
         if mode == "fd":
             return "fd"
