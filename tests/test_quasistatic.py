@@ -206,3 +206,33 @@ def test_multiple_cycles_repeat_the_first():
     T = FAST.n_steps
     per_cycle = np.diff(res.heading[::T])
     assert per_cycle == pytest.approx(np.full(3, np.radians(res.rotation_deg_per_cycle)), abs=1e-12)
+
+
+@pytest.mark.parametrize("frame", ["mean", "head"])
+def test_compiled_elements_agree_with_the_numpy_twin(frame, monkeypatch):
+    """``body_elements`` runs a compiled kernel (``_elements_kernel``) unless the caller brings its
+    own kinematics; the numpy version is the reference. Same formulas in the same order: they agree
+    to rounding (1e-13 of quantities of order one), for a batch of gaits, a robot with unequal
+    links and masses, and partial support."""
+    from omegaturn.quasistatic import elements as E
+    from omegaturn.robot import chain_kinematics
+    rng = np.random.default_rng(3)
+    robots = (ROBOT, Robot(n_joints=5, link_lengths_m=[0.10, 0.20, 0.15, 0.12, 0.10, 0.30],
+                           link_masses_kg=[1.0, 2.0, 1.0, 3.0, 1.0, 2.0]))
+    for robot in robots:
+        th = rng.normal(size=(3, 16, robot.n_joints))
+        dth = rng.normal(size=th.shape)
+        for support in (None, rng.uniform(size=(3, 16, robot.n_links))):
+            fast = E._compiled(th, dth, robot, 7, support, frame, E.GRAVITY)
+            ref = body_elements(th, dth, robot, n_quad=7, support=support, frame=frame,
+                                kin=chain_kinematics(th, robot, dth))  # own kinematics: the numpy path
+            for name in ("p", "u", "t", "w", "frame_angle", "frame_origin", "mean_angle"):
+                a, b = getattr(fast, name), getattr(ref, name)
+                assert a.shape == b.shape, name
+                assert np.abs(a - b).max() <= 1e-13 * max(1.0, np.abs(b).max()), name
+    if E._use_kernel((E.KERNEL_MIN_SHAPES, 8)):  # a large batch without kinematics of its own gets the kernel
+        def refuse(*a, **k):
+            raise AssertionError("numpy path taken")
+        monkeypatch.setattr(E, "_numpy", refuse)
+        big = np.zeros((E.KERNEL_MIN_SHAPES, robots[0].n_joints))
+        body_elements(big, big, robots[0], n_quad=3, frame=frame)

@@ -131,12 +131,18 @@ class ForceLaw:
     def force_scale(self) -> float:
         """Typical force magnitude per unit load at unit speed (> 0): the mean of ``|F|`` over eight
         directions of a unit velocity along a tangent ``(1, 0)``. Laws override it with a closed
-        form; the solver only needs its order of magnitude."""
+        form; the solver only needs its order of magnitude. A frozen dataclass (every registered
+        law) keeps the number: the solver asks for it at every solve."""
+        frozen = getattr(getattr(type(self), "__dataclass_params__", None), "frozen", False)
+        memo = self.__dict__ if frozen and hasattr(self, "__dict__") else {}
+        if "_force_scale_memo" in memo:
+            return memo["_force_scale_memo"]
         a = np.linspace(0.0, 2.0 * np.pi, 8, endpoint=False)
         v = np.stack([np.cos(a), np.sin(a)], -1)
         t = np.broadcast_to(np.array([1.0, 0.0]), v.shape)
         F = np.asarray(self.forces(v, t, np.ones(8), smooth=0.0), dtype=float)
-        return float(np.mean(np.hypot(F[..., 0], F[..., 1])))
+        memo["_force_scale_memo"] = s = float(np.mean(np.hypot(F[..., 0], F[..., 1])))
+        return s
 
     def describe(self) -> dict:
         d = {"medium": self.NAME}

@@ -3,10 +3,12 @@ velocities, tangents and normal loads (the input of every force law, see ``media
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
+from .._validate import InputError
 from ..robot import Robot, chain_kinematics, mean_frame
 from .settings import GRAVITY
 
@@ -62,8 +64,56 @@ def body_elements(theta, dtheta, robot: Robot, *, n_quad: int, support=None, fra
     kin : ChainKinematics, optional
         The chain kinematics of ``theta`` with rates ``dtheta`` when the caller already has them.
     """
+    if kin is None and frame in ("mean", "head") and _use_kernel(np.shape(theta)):
+        return _compiled(theta, dtheta, robot, n_quad, support, frame, gravity)
+    return _numpy(theta, dtheta, robot, n_quad, support, frame, gravity, kin)
+
+
+#: Shapes from which :func:`body_elements` loads numba for its kernel when no kernel has loaded it
+#: yet (importing numba and the cached kernel costs about 0.2 s; a short simulation's 64 shapes
+#: take 0.3 ms in numpy, so the command line's quick jobs stay without numba).
+KERNEL_MIN_SHAPES = 4096
+
+
+def _use_kernel(shape) -> bool:
+    """The compiled kernel once numba is loaded anyway, or for a batch worth loading it."""
+    import sys
+    if "numba" not in sys.modules and int(np.prod(shape[:-1])) < KERNEL_MIN_SHAPES:
+        return False
+    from .._compiled import HAVE_NUMBA
+    return HAVE_NUMBA
+
+
+@functools.lru_cache(maxsize=16)
+def gauss_legendre(n: int):
+    """Gauss-Legendre nodes and weights on [-1, 1] (read-only; computed once per ``n``)."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    x.flags.writeable = w.flags.writeable = False
+    return x, w
+
+
+def _compiled(theta, dtheta, robot, n_quad, support, frame, gravity):
+    """:func:`body_elements` by the compiled kernel (:mod:`._elements_kernel`)."""
+    from . import _elements_kernel
+    theta = np.asarray(theta, dtype=float)
+    if theta.shape[-1] != robot.n_joints:
+        raise InputError(f"theta: last axis has {theta.shape[-1]} joints, robot has {robot.n_joints}")
+    dtheta = np.asarray(dtheta, dtype=float)
+    if dtheta.shape != theta.shape:
+        raise InputError(f"dtheta: shape {dtheta.shape} differs from theta's {theta.shape}")
+    x, wq = gauss_legendre(n_quad)
+    p, u, t, w, fa, fo, ma = _elements_kernel.run(theta, dtheta, robot.lengths, robot.masses, x, wq, gravity,
+                                                  frame == "head")
+    if support is not None:
+        support = np.asarray(support, dtype=float)
+        w = (w.reshape(w.shape[:-1] + (robot.n_links, n_quad)) * support[..., :, None]).reshape(w.shape)
+    return BodyElements(p, u, t, w, fa, fo, ma)
+
+
+def _numpy(theta, dtheta, robot, n_quad, support, frame, gravity, kin):
+    """:func:`body_elements` in numpy (no numba, or the caller's own kinematics)."""
     kin = chain_kinematics(theta, robot, dtheta) if kin is None else kin
-    x, wq = np.polynomial.legendre.leggauss(n_quad)
+    x, wq = gauss_legendre(n_quad)
     # (Lk, Q) offsets along each link (its own length), positive towards the head
     s = 0.5 * robot.lengths[:, None] * x[None, :]
     t = np.stack([np.cos(kin.angle), np.sin(kin.angle)], -1)  # (..., T, Lk, 2)

@@ -266,13 +266,7 @@ def _implicit_gradient(theta, dtheta, theta_jac, dtheta_jac, xi, el, robot, medi
     dp, du = fl * (sh.p[:P] - sh.p[P:]) / (2 * step), fl * (sh.u[:P] - sh.u[P:]) / (2 * step)
     dt = (sh.t[:P] - sh.t[P:]) / (2 * step)
     speed, _ = problem_scales(p, u, w)
-    # The speed scale sqrt(sum w |u|^2 / sum w) (.residual.problem_scales), differentiated: the
-    # loads do not move (full support).
-    wsum = w.sum(-1)
-    wsum = np.where(wsum > 0, wsum, 1.0)
     still = speed <= 0.0  # steps without shape change: xi = 0, no derivative
-    dspeed = np.einsum("te,pte->pt", w, u[None, ..., 0] * du[..., 0] + u[None, ..., 1] * du[..., 1]) / (
-        wsum * np.where(still, 1.0, speed))  # (P, T)
     eps = _law_schedule(medium, solver)[0][-1]
     v = element_velocities(xs, p, u)
     F, dFdv = medium.forces(v, t, w, smooth=(eps * speed)[..., None], jacobian=True)
@@ -282,8 +276,33 @@ def _implicit_gradient(theta, dtheta, theta_jac, dtheta_jac, xi, el, robot, medi
     rel = 1e-4
     dF_dlog = (medium.forces(v, t, w, smooth=(eps * speed * (1 + rel))[..., None])
                - medium.forces(v, t, w, smooth=(eps * speed * (1 - rel))[..., None])) / (2 * rel)
+    if have_numba():
+        from ._gradient_kernel import wrench_derivatives
+        dR = np.empty((P, T, 3))
+        c = np.ascontiguousarray
+        wrench_derivatives(c(xs), c(p), c(u), c(t), c(F), c(dFdv), c(dF_dlog), c(dp), c(du), c(dt),
+                           c(speed), c(still), c(w), dR)
+    else:
+        dR = _wrench_derivatives(xs, p, u, t, v, w, F, dFdv, dF_dlog, dp, du, dt, speed, still)
+    J = wrench_jacobian(dFdv, p)  # (T, 3, 3)
+    still |= np.all(xi == 0.0, -1)
+    J[still] = np.eye(3)
+    lam = np.linalg.solve(np.swapaxes(J, -1, -2),
+                          np.broadcast_to(np.array([0.0, 0.0, 1.0]), (T, 3))[..., None])[..., 0]
+    dR[:, still] = 0.0
+    return -(2 * np.pi / T) * np.einsum("ptk,tk->p", dR, lam)
+
+
+def _wrench_derivatives(xs, p, u, t, v, w, F, dFdv, dF_dlog, dp, du, dt, speed, still):
+    """``dR/dp`` (P, T, 3) at fixed ``xi``: the numpy twin of :func:`._gradient_kernel.wrench_derivatives`."""
+    # The speed scale sqrt(sum w |u|^2 / sum w) (.residual.problem_scales), differentiated: the
+    # loads do not move (full support).
+    wsum = w.sum(-1)
+    wsum = np.where(wsum > 0, wsum, 1.0)
+    dspeed = np.einsum("te,pte->pt", w, u[None, ..., 0] * du[..., 0] + u[None, ..., 1] * du[..., 1]) / (
+        wsum * np.where(still, 1.0, speed))  # (P, T)
     perp = lambda a: np.stack([-a[..., 1], a[..., 0]], -1)  # noqa: E731 - J a, a quarter turn
-    dphi = np.sum(perp(t) * dt, -1)  # (P, T, E)
+    dphi = perp(t)[..., 0] * dt[..., 0] + perp(t)[..., 1] * dt[..., 1]  # (P, T, E)
     dv = xs[None, :, None, 2:3] * perp(dp) + du - dphi[..., None] * perp(v)
     dlog = np.where(still, 0.0, dspeed / np.where(still, 1.0, speed))
     dF = np.stack([dFdv[..., 0, 0] * dv[..., 0] + dFdv[..., 0, 1] * dv[..., 1],
@@ -292,10 +311,5 @@ def _implicit_gradient(theta, dtheta, theta_jac, dtheta_jac, xi, el, robot, medi
     cross = lambda a, b: a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]  # noqa: E731
     dR = np.stack([dF[..., 0].sum(-1), dF[..., 1].sum(-1),
                    (cross(dp, F) + cross(p, dF)).sum(-1)], -1)  # (P, T, 3)
-    J = wrench_jacobian(dFdv, p)  # (T, 3, 3)
-    still |= np.all(xi == 0.0, -1)
-    J[still] = np.eye(3)
-    lam = np.linalg.solve(np.swapaxes(J, -1, -2),
-                          np.broadcast_to(np.array([0.0, 0.0, 1.0]), (T, 3))[..., None])[..., 0]
     dR[:, still] = 0.0
-    return -(2 * np.pi / T) * np.einsum("ptk,tk->p", dR, lam)
+    return dR

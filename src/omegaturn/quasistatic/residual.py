@@ -129,7 +129,7 @@ def force_sum(F):
     ndarray, shape (...,)
         The sum (N).
     """
-    return np.sqrt(np.sum(F * F, -1)).sum(-1)
+    return np.sqrt(F[..., 0] * F[..., 0] + F[..., 1] * F[..., 1]).sum(-1)  # np.sum over the pair was 4x slower
 
 
 def problem_scales(p, u, w):
@@ -154,8 +154,8 @@ def problem_scales(p, u, w):
     """
     wsum = w.sum(-1)
     wsum = np.where(wsum > 0, wsum, 1.0)  # no absolute guard: loads may be tiny (law-scaled)
-    speed = np.sqrt((w * np.sum(u * u, -1)).sum(-1) / wsum)
-    length = np.sqrt((w * np.sum(p * p, -1)).sum(-1) / wsum)
+    speed = np.sqrt((w * (u[..., 0] * u[..., 0] + u[..., 1] * u[..., 1])).sum(-1) / wsum)
+    length = np.sqrt((w * (p[..., 0] * p[..., 0] + p[..., 1] * p[..., 1])).sum(-1) / wsum)
     return speed, np.maximum(length, 1e-12)
 
 
