@@ -218,3 +218,20 @@ def test_per_joint_limits_clip_each_joint_to_its_own():
 def test_bad_joint_limits(theta_max, match):
     with pytest.raises(ValueError, match=match):
         AdmittanceController(OMEGA, period_s=10.0, theta_max=theta_max, settings=RAW)
+
+
+def test_few_amplitudes_step_on_floats_bit_for_bit():
+    """``AmplitudeDynamics.step`` advances one or two amplitudes (the controller's, every tick) on
+    plain floats: the same IEEE operations in the same order as the array form, so the same bits."""
+    rng = np.random.default_rng(7)
+    for n in (1, 2, 4, 6):
+        dyn = AmplitudeDynamics(n, 1.0, 8.0, 8.0)
+        dyn.x, dyn.v = rng.normal(size=n), rng.normal(size=n)
+        p00, p01, p10, p11, g0, g1 = dyn._floats.get(round(0.02, 12)) or (dyn._discrete(0.02) and
+                                                                         dyn._floats[round(0.02, 12)])
+        for _ in range(50):
+            f = rng.normal(size=n)
+            x_ref = p00 * dyn.x + p01 * dyn.v + g0 * f
+            v_ref = p10 * dyn.x + p11 * dyn.v + g1 * f
+            dyn.step(0.02, f)
+            assert np.array_equal(dyn.x, x_ref) and np.array_equal(dyn.v, v_ref)

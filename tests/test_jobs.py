@@ -245,3 +245,17 @@ def test_no_mutation_of_an_entry_gives_a_wrong_result(tmp_path_factory):
         assert len(warned) <= 1
 
     check()
+
+
+def test_prepare_sees_only_the_jobs_to_run_and_only_before_a_local_pool(tmp_path):
+    """``prepare(jobs, workers)`` runs here once, with the jobs the cache does not hold, before the
+    pool forks; never for a single worker (the jobs then run here and share this process)."""
+    seen = []
+    cache = Cache(tmp_path)
+    run_jobs(square, [Job(1.0)], workers=1, cache=cache)  # cached now
+    jobs = [Job(1.0), Job(2.0), Job(3.0)]
+    out = run_jobs(square, jobs, workers=2, cache=cache, prepare=lambda todo, w: seen.append((todo, w)))
+    assert seen == [([Job(2.0), Job(3.0)], 2)]
+    assert [r["y"] for r in out] == [1.0, 4.0, 9.0]
+    run_jobs(square, [Job(4.0), Job(5.0)], workers=1, prepare=lambda todo, w: seen.append(todo))
+    assert len(seen) == 1

@@ -136,3 +136,28 @@ def test_planner_start_on_a_pile_poured_over_start_and_goal():
     for seed in (1, 2):
         lay = build_scene(g, robot, env, seed=seed).layout
         assert (lay.start_xy, lay.start_heading, lay.start_z) == ((start[0], start[1]), start[2], z)
+
+
+def test_piles_poured_ahead_are_the_ones_the_trials_use(monkeypatch):
+    """``prepare_piles`` (run before a trial pool forks) pours what each trial's scene asks for:
+    ``pile_request`` names the seed that ``build`` draws first from the trial's generator, so the
+    scene takes the prepared pile and pours nothing; and the prepared pile is the one a pour in
+    this process gives, bit for bit (the pour is deterministic)."""
+    from omegaturn.sim import rockpile
+    g, robot = study_gaits()["omega"]
+    monkeypatch.setattr(rockpile, "_PREPARED", {})
+    req = SMALL.pile_request(robot.body_length_m, 5)
+    assert rockpile.prepare_piles([req, req], workers=1) == 1  # one pour for one pile asked twice
+    assert rockpile.prepare_piles([req], workers=1) == 0
+    (key, pile), = rockpile._PREPARED.items()
+    fresh = _pour_cached.__wrapped__(*key)
+    np.testing.assert_array_equal(pile.pos, fresh.pos)
+    np.testing.assert_array_equal(pile.quat, fresh.quat)
+
+    def no_pour(*a):
+        raise AssertionError("poured again")
+    monkeypatch.setattr(rockpile, "_pour_cached", no_pour)
+    scene = build_scene(g, robot, SMALL, seed=5)
+    assert len(scene.layout.obstacles) == len(pile.pos)
+    with pytest.raises(AssertionError, match="poured again"):  # another trial seed: another pile
+        build_scene(g, robot, SMALL, seed=6)

@@ -339,7 +339,8 @@ def _default_warn(message: str) -> None:
 def run_jobs(fn: Callable, jobs: Sequence, *, workers: int | None = None,
              progress: Callable[[int, int, str], None] | None = None, cache=None, kind: str | None = None,
              verify: Callable[[Any, Any], str | None] | None = None,
-             warn: Callable[[str], None] | None = None, scheduler=None) -> list:
+             warn: Callable[[str], None] | None = None, scheduler=None,
+             prepare: Callable[[list, int], None] | None = None) -> list:
     """``[fn(job) for job in jobs]``, over ``workers`` processes, through ``cache``.
 
     Parameters
@@ -359,6 +360,11 @@ def run_jobs(fn: Callable, jobs: Sequence, *, workers: int | None = None,
         Run the jobs on this Dask cluster (default: the one of an enclosing
         :func:`omegaturn.cluster.using` block, else the local pool); a job that fails there raises
         :class:`omegaturn.cluster.JobError` naming the job.
+    prepare : ``prepare(jobs, workers)``, optional
+        Called here with the jobs that are not in the cache, just before the local pool starts
+        (never for a Dask cluster or a single worker): work that every job needs, done once in
+        this process, is inherited by the forked workers (the rock piles of
+        :func:`omegaturn.sim.rockpile.prepare_piles`) instead of being redone in each of them.
 
     Returns
     -------
@@ -382,6 +388,8 @@ def run_jobs(fn: Callable, jobs: Sequence, *, workers: int | None = None,
             from .cluster import map_jobs
             results = map_jobs(fn, todo, scheduler, total=len(jobs))
         else:
+            if prepare is not None:
+                prepare([j for _, j in todo], workers)
             results = _pool_map(fn, todo, workers)
         try:
             for i, result in results:

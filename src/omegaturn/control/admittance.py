@@ -154,6 +154,13 @@ class AmplitudeDynamics:
             self._discrete(dt)
         p00, p01, p10, p11, g0, g1 = self._floats[key]  # the same numbers as phi, gam, as floats
         f = np.asarray(force, dtype=float)
+        if f.shape == self.x.shape and self.n <= 4:
+            # A few amplitudes (the controller's 1 or 2, every tick): the same IEEE operations in
+            # the same order on plain floats, without a numpy call per operation (bit for bit).
+            xs, vs, fs = self.x.tolist(), self.v.tolist(), f.tolist()
+            self.x = np.array([p00 * a + p01 * b + g0 * c for a, b, c in zip(xs, vs, fs)])
+            self.v = np.array([p10 * a + p11 * b + g1 * c for a, b, c in zip(xs, vs, fs)])
+            return self.x
         x = p00 * self.x + p01 * self.v + g0 * f
         v = p10 * self.x + p11 * self.v + g1 * f
         self.x, self.v = x, v
@@ -216,16 +223,23 @@ class WaveBasis:
 
     def profiles(self, tau: float) -> np.ndarray:
         g = self.gait
-        if isinstance(g, (TwoWave, Geometric)):
+        if self._two_wave:
             # eq. (4) with unit scales a_f = A_o = 1: the profiles g_f, g_o
             return np.array([forward_amplitude(tau + g.psi, a_f=1.0, gamma=g.gamma, phi_f=g.phi_f),
                              omega_amplitude(tau, A_o=1.0, phi_o=g.phi_o)], dtype=float)
         return np.ones(1)
 
+    @cached_property
+    def _two_wave(self) -> bool:
+        return isinstance(self.gait, (TwoWave, Geometric))
+
     def sines(self, tau: float) -> np.ndarray:
-        g, sp = self.gait, self._spatial
-        if isinstance(g, (TwoWave, Geometric)):  # eq. (1)'s arguments, as wave_phases writes them
-            return np.sin(np.stack([(tau + g.psi) + sp[0], tau + sp[1]]))
+        sp = self._spatial
+        if self._two_wave:  # eq. (1)'s arguments, as wave_phases writes them
+            out = np.empty((2, sp[0].shape[0]))
+            np.add(tau + self.gait.psi, sp[0], out=out[0])
+            np.add(tau, sp[1], out=out[1])
+            return np.sin(out, out=out)
         return np.sin(tau + sp[0])[None, :]
 
     def amplitudes(self, tau: float) -> np.ndarray:
@@ -374,6 +388,7 @@ class AdmittanceController:
         self.period_s = check_real("period_s", period_s, 0.0, 1e12, lo_open=True)
         N = self.gait.n_joints
         self.theta_max = _joint_limits(theta_max, N)
+        self._neg_theta_max = -self.theta_max
         if baseline is not None:
             baseline = np.asarray(baseline, dtype=float)
             if baseline.ndim != 2 or baseline.shape[1] != N or baseline.shape[0] < 2:
@@ -473,7 +488,7 @@ class AdmittanceController:
             self.force = self.jacobian(tau, S, g) @ (self.tau_ext / s.torque_unit_nm)  # J tau_ext, eq. (6)
             dev = self.dynamics.step(dt, self.force)
             lim = s.max_deviation_deg * _DEG
-            if np.any(np.abs(dev) > lim):
+            if max(map(abs, dev.tolist())) > lim:
                 self.dynamics.x = np.clip(dev, -lim, lim)
                 self.dynamics.v = np.where(np.abs(dev) > lim, 0.0, self.dynamics.v)
             self.deviation = self.dynamics.x.copy()
@@ -483,4 +498,5 @@ class AdmittanceController:
         else:
             self.amplitudes = (self.basis.parameters + self.deviation) * g
         theta = self.basis.angles(tau, self.amplitudes, S)
-        return np.clip(theta, -self.theta_max, self.theta_max)
+        # np.clip's own semantics (maximum, then minimum) without its Python wrapper
+        return np.minimum(np.maximum(theta, self._neg_theta_max), self.theta_max)

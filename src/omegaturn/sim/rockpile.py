@@ -37,7 +37,7 @@ from .._validate import InputError, check_int, check_real, show
 from .environments import Environment, Layout, Obstacle, _add_ground, hex_lattice, register_environment
 from .model import mujoco_module
 
-__all__ = ["RockPile", "SettledPile", "pour_pile", "pour_model"]
+__all__ = ["RockPile", "SettledPile", "pour_pile", "pour_model", "prepare_piles"]
 
 #: Pouring: physics step (s), longest pour (s), rest thresholds (m/s, rad/s).
 POUR_DT_S, POUR_MAX_S = 0.005, 8.0
@@ -159,8 +159,44 @@ def pour_pile(env: "RockPile", body_length_m: float, seed: int) -> SettledPile:
     -------
     SettledPile
     """
+    key = _pile_key(env, body_length_m, seed)
+    pile = _PREPARED.get(key)
+    return pile if pile is not None else _pour_cached(*key)
+
+
+def _pile_key(env, body_length_m, seed):
     shape = replace(env, free_rocks=False, pile_seed=None, settle_s=0.0)  # what the pile depends on
-    return _pour_cached(shape, float(body_length_m), int(seed))
+    return shape, float(body_length_m), int(seed)
+
+
+#: Piles poured ahead by :func:`prepare_piles`, by :func:`_pile_key`.
+_PREPARED: dict = {}
+
+
+def _pour_job(key):
+    return _pour_cached(*key)
+
+
+def prepare_piles(requests, *, workers: int) -> int:
+    """Pour the piles of ``requests`` (``(env, body_length_m, seed)`` triples) in parallel, here,
+    so that the trial processes forked afterwards inherit them instead of each pouring the seeds it
+    meets (a pile takes about 1.4 s; a rock-pile study runs every seed with five gaits, and two
+    workers used to pour most seeds twice). The piles are the same, bit for bit: the pour is
+    deterministic. Returns how many piles were poured.
+
+    Parameters
+    ----------
+    requests : iterable of (RockPile, float, int)
+        The pile, the robot's body length (m) and the seed of each trial.
+    workers : int
+        Processes for the pours.
+    """
+    from .._jobs import run_jobs
+    keys = list(dict.fromkeys(_pile_key(*r) for r in requests))
+    keys = [k for k in keys if k not in _PREPARED]
+    for k, pile in zip(keys, run_jobs(_pour_job, keys, workers=workers)):
+        _PREPARED[k] = pile
+    return len(keys)
 
 
 def pour_model(env: "RockPile", verts, pos, quat, bed):
@@ -294,6 +330,21 @@ class RockPile(Environment):
                 raise InputError(f"start: expected (x, y, heading) in m, m, rad, got {show(self.start)}")
             object.__setattr__(self, "start", tuple(check_real(f"start[{i}]", v, -1e3, 1e3)
                                                     for i, v in enumerate(self.start)))
+
+    def pile_request(self, body_length_m: float, seed: int) -> tuple:
+        """What :func:`pour_pile` is asked for in the trial of seed ``seed`` (:meth:`build` draws
+        the pile's seed first from the trial's generator): ``(env, body_length_m, pile_seed)``,
+        for :func:`prepare_piles`.
+
+        Parameters
+        ----------
+        body_length_m : float
+            The robot's body length (m).
+        seed : int
+            The trial's seed.
+        """
+        pile_seed = int(np.random.default_rng(seed).integers(2 ** 63)) if self.pile_seed is None else self.pile_seed
+        return self, float(body_length_m), pile_seed
 
     def build(self, spec, robot, theta0, rng, model):
         pile_seed = int(rng.integers(2 ** 63)) if self.pile_seed is None else self.pile_seed

@@ -305,28 +305,37 @@ def _simulate_ticks(scene, ctrl, pr: Probes, monitor: StabilityMonitor, sim: Sim
     n_ticks = int(round(sim.cycles * sim.period_s * rate))
     rec = _new_record(n_ticks + 1, robot.n_joints, len(ctrl.basis.names), names.n_markers, m.nq)
     force6 = np.zeros(6)
+    # MjData's arrays are views of its buffers, fixed for its life: bound once, not per tick.
+    sensordata, ctrl_in, site_xpos, qpos = d.sensordata, d.ctrl, d.site_xpos, d.qpos
+    torque_adr, yaw_act, pitch_act, bb_ids, mk_ids, yaw_q = (pr.torque_adr, pr.yaw_act, pr.pitch_act, pr.bb_ids,
+                                                             pr.mk_ids, pr.yaw_q)
+    r_bb, r_mk, r_theta, r_qpos, r_cmd, r_torque, r_ext, r_amp, r_nom = (
+        rec[key] for key in ("backbone", "markers", "theta", "qpos", "theta_cmd", "torque", "tau_ext", "amplitudes",
+                             "nominal"))
+    step, check = ctrl.step, monitor.check
     wall0 = time.perf_counter()
     for k in range(n_ticks + 1):
         t = k / rate
-        tau_meas = d.sensordata[pr.torque_adr].copy()
-        cmd = ctrl.step(t, tau_meas)
-        d.ctrl[pr.yaw_act] = cmd
+        tau_meas = sensordata[torque_adr]  # fancy indexing: a copy
+        cmd = step(t, tau_meas)
+        ctrl_in[yaw_act] = cmd
         if n_pitch_cmd:
-            d.ctrl[pr.pitch_act] = _pitch_commands(nominal, ctrl.phase(t), n_pitch, pitch_links)
-        rec["backbone"][k] = d.site_xpos[pr.bb_ids]
-        rec["markers"][k] = d.site_xpos[pr.mk_ids]
-        rec["theta"][k] = d.qpos[pr.yaw_q]
-        rec["qpos"][k] = d.qpos
-        rec["theta_cmd"][k] = cmd
-        rec["torque"][k] = tau_meas
-        rec["tau_ext"][k] = ctrl.tau_ext
-        rec["amplitudes"][k] = ctrl.amplitudes
-        rec["nominal"][k] = ctrl.amplitudes - ctrl.deviation
+            ctrl_in[pitch_act] = _pitch_commands(nominal, ctrl.phase(t), n_pitch, pitch_links)
+        r_bb[k] = site_xpos[bb_ids]
+        r_mk[k] = site_xpos[mk_ids]
+        r_theta[k] = qpos[yaw_q]
+        r_qpos[k] = qpos
+        r_cmd[k] = cmd
+        r_torque[k] = tau_meas
+        r_ext[k] = ctrl.tau_ext
+        amps = ctrl.amplitudes
+        r_amp[k] = amps
+        r_nom[k] = amps - ctrl.deviation
         record_contacts(rec, k, m, d, pr, force6)
         if not stable or k == n_ticks:
             break
         mujoco.mj_step(m, d, sub)
-        stable = monitor.check((k + 1) / rate)
+        stable = check((k + 1) / rate)
     wall = time.perf_counter() - wall0
     return {key: v[:k + 1] for key, v in rec.items()}, wall, stable
 

@@ -88,7 +88,15 @@ def _run(jobs, *, workers, progress, cache, warn=None, scheduler=None):
         if progress:
             progress(done, total, note or "compliance study")
     return run_jobs(_study_job, jobs, workers=workers, progress=tick, cache=cache, kind=TRIAL_KIND, warn=warn,
-                    scheduler=scheduler)
+                    scheduler=scheduler, prepare=prepare_trials)
+
+
+def prepare_trials(jobs, workers):
+    """Before the trial pool forks: pour every rock pile the trials still to run need, once, in
+    parallel (:func:`omegaturn.sim.rockpile.prepare_piles`), so no worker pours one again."""
+    from ..sim.rockpile import RockPile, prepare_piles
+    prepare_piles([j[3].pile_request(j[2].body_length_m, j[7]) for j in jobs if isinstance(j[3], RockPile)],
+                  workers=workers)
 
 
 def _summary(metrics: list[dict]) -> dict:
