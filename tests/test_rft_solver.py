@@ -119,3 +119,30 @@ def test_still_body_does_not_move():
     g = TwoWave(8, 1.5, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     rot, ok = rotation_per_cycle([g], ROBOT, LAWS["plastic-6mm"])
     assert ok.all() and rot[0] == 0.0
+
+
+def test_the_coulomb_starts_are_computed_where_the_kernel_needs_them_with_the_same_numbers():
+    """The compiled pass warm-starts each step from the previous ones, so the isotropic Coulomb
+    start (a full solve of its own) is computed first for each gait's first step only; a gait with
+    a step that needed its own start is run again with all of them. Per gait the kernel depends on
+    nothing else, so the numbers are the eager starts' bit for bit."""
+    from omegaturn.quasistatic._nonconvex import warm_start
+    from omegaturn.quasistatic.balance import _coulomb_starts
+    s = SolverSettings()
+    tm = phase_grid(64, midpoints=True)
+    law = LAWS["glass-3mm-lp"]  # the most anisotropic preset: some gaits need a second pass
+    el = body_elements(np.stack([g.angles(tm) for g in GAITS]), np.stack([g.rates(tm) for g in GAITS]), ROBOT,
+                       n_quad=s.n_quad)
+    start_of = _coulomb_starts(el, s)
+    asked = []
+
+    def counted(index):
+        asked.append(index)
+        return start_of(index)
+    x_lazy, ok_lazy = warm_start(law, None, el, s, start_of=counted)
+    x_eager, ok_eager = warm_start(law, start_of((slice(None),)), el, s)
+    assert ok_lazy and ok_eager
+    assert np.array_equal(x_lazy, x_eager)
+    assert asked[0] == (slice(None), slice(0, 1))  # first: each gait's first step
+    redone = len(asked[1][0]) if len(asked) > 1 else 0
+    assert len(asked) == 2 and 1 <= redone < len(GAITS) / 4  # then the few gaits that needed more (4 of 40 here)

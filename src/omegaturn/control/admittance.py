@@ -155,9 +155,7 @@ class AmplitudeDynamics:
         p00, p01, p10, p11, g0, g1 = self._floats[key]  # the same numbers as phi, gam, as floats
         f = np.asarray(force, dtype=float)
         if f.shape == self.x.shape and self.n <= 4:
-            # A few amplitudes (the controller's 1 or 2, every tick): the same IEEE operations in
-            # the same order on plain floats, without a numpy call per operation (bit for bit).
-            xs, vs, fs = self.x.tolist(), self.v.tolist(), f.tolist()
+            xs, vs, fs = self.x.tolist(), self.v.tolist(), f.tolist()  # the same IEEE operations, on floats
             self.x = np.array([p00 * a + p01 * b + g0 * c for a, b, c in zip(xs, vs, fs)])
             self.v = np.array([p10 * a + p11 * b + g1 * c for a, b, c in zip(xs, vs, fs)])
             return self.x
@@ -498,5 +496,4 @@ class AdmittanceController:
         else:
             self.amplitudes = (self.basis.parameters + self.deviation) * g
         theta = self.basis.angles(tau, self.amplitudes, S)
-        # np.clip's own semantics (maximum, then minimum) without its Python wrapper
         return np.minimum(np.maximum(theta, self._neg_theta_max), self.theta_max)

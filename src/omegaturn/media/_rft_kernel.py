@@ -266,7 +266,7 @@ def _newton_one(p, u, t, w, m, e, coefs, x, length, speed, rtol, iters, buf):  #
 
 @_njit
 def _sequential(p, u, t, w, coefs, xi_start, speed, length, stages, stage_rtol, rtol, iters, n_time, xi_out,
-                res_out):  # pragma: no cover - compiled
+                res_out, have_start):  # pragma: no cover - compiled
     M = p.shape[0]
     buf = np.empty(13)
     x = np.empty(3)
@@ -289,6 +289,9 @@ def _sequential(p, u, t, w, coefs, xi_start, speed, length, stages, stage_rtol, 
             for r in range(3):
                 x[r] = xi_out[m - 1, r]
             rel = _newton_one(p, u, t, w, m, e_final, coefs, x, length[m], speed[m], rtol, iters, buf)
+        if not (rel <= rtol) and not have_start[m]:
+            res_out[m] = math.inf  # needs the start the caller did not give: the caller reruns it
+            continue
         if not (rel <= rtol):
             # From the given start along the smoothing stages.
             for r in range(3):
@@ -306,16 +309,20 @@ def _sequential(p, u, t, w, coefs, xi_start, speed, length, stages, stage_rtol, 
                 xi_out[m, r] = x[r]
 
 
-def rft_sequential(p, u, t, w, coefs, xi_start, speed, length, stages, stage_rtol, rtol, iters, n_time):
+def rft_sequential(p, u, t, w, coefs, xi_start, speed, length, stages, stage_rtol, rtol, iters, n_time,
+                   have_start=None):
     """Solve every problem at the final smoothing, warm-started along time (see
     omegaturn.quasistatic._nonconvex). ``stages`` and ``stage_rtol`` (S,): the caller's smoothing
-    schedule (speeds relative to each problem's speed scale, and the stages' tolerances)."""
+    schedule (speeds relative to each problem's speed scale, and the stages' tolerances).
+    ``have_start`` (M,) bool, optional: the rows of ``xi_start`` that hold a start; a problem whose
+    warm starts fail and whose start is missing is left unsolved (residual inf) for the caller."""
     M = p.shape[0]
     xi_out = np.empty((M, 3))
     res_out = np.empty(M)
+    have = np.ones(M, dtype=np.bool_) if have_start is None else np.ascontiguousarray(have_start, dtype=np.bool_)
     _sequential(p, u, t, w, np.ascontiguousarray(coefs, dtype=float),
                 np.ascontiguousarray(xi_start, dtype=float), np.ascontiguousarray(speed, dtype=float),
                 np.ascontiguousarray(length, dtype=float), np.asarray(stages, dtype=float),
                 np.asarray(stage_rtol, dtype=float),
-                float(rtol), int(iters), int(n_time), xi_out, res_out)
+                float(rtol), int(iters), int(n_time), xi_out, res_out, have)
     return xi_out, res_out

@@ -318,7 +318,7 @@ class GranularRFT(ForceLaw):
         return rft_balance(xi, idx, p, u, t, w, smooth, self._coefs, jacobian)
 
     def solve_sequential(self, p, u, t, w, xi_start, speed, length, stages, stage_rtol, rtol, iters,
-                         n_time):
+                         n_time, have_start=None):
         """Compiled warm-started solve of flattened problems, or None without numba.
 
         Called by ``omegaturn.quasistatic._nonconvex.warm_start``: each problem ``m`` starts from
@@ -344,6 +344,9 @@ class GranularRFT(ForceLaw):
             Newton iterations allowed per attempt.
         n_time : int
             Time steps per gait (the problems are ``(..., n_time)`` flattened).
+        have_start : ndarray of bool, shape (M,), optional
+            Which rows of ``xi_start`` hold a start (default all); a problem that needs its
+            missing start is returned unsolved (residual inf).
 
         Returns
         -------
@@ -354,7 +357,7 @@ class GranularRFT(ForceLaw):
         if not HAVE_NUMBA:
             return None
         return rft_sequential(p, u, t, w, self._coefs, xi_start, speed, length, stages, stage_rtol, rtol,
-                              iters, n_time)
+                              iters, n_time, have_start)
 
     def describe(self) -> dict:
         return {"medium": self.NAME, "preset": self.preset or None,

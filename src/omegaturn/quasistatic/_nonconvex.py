@@ -255,7 +255,7 @@ def _keep_better(law, prob, x, trial, bad, rel, merit, rtol):
     return bad[(rel[bad] > rtol) & ~prob.dead[bad]], rel, merit
 
 
-def warm_start(law, xi, el, settings):
+def warm_start(law, xi, el, settings, *, start_of=None):
     """Solve the balance with the law's compiled warm-started solver, if it has one.
 
     Parameters
@@ -263,10 +263,18 @@ def warm_start(law, xi, el, settings):
     law : ForceLaw
         Uses ``law.solve_sequential`` when present (and it returns a result); otherwise ``xi``
         comes back unchanged with ``handled`` False and the caller runs its staged loop.
-    xi : (..., T, 3) start (the isotropic Coulomb solution).
+    xi : (..., T, 3) start (the isotropic Coulomb solution), or None with ``start_of``.
     el : BodyElements (..., T, P, ...).
     settings : SolverSettings
         Smoothing stages, tolerance (the target is the final stage's, 0.1 tol) and iterations.
+    start_of : callable, optional
+        ``start_of(index)`` -> the Coulomb starts (k, t, 3) of the gaits and steps ``index`` (a
+        tuple indexing the (gaits, T) grid), each gait computed as in a solve of the whole batch.
+        With ``xi`` None the starts are computed lazily: the kernel mostly needs only each gait's
+        first step (the later ones start from their predecessors), so only those are computed
+        first, and a gait with a step that needed its own start is run again with all of them
+        (per gait the kernel depends on nothing else, so every number is the one the eager
+        starts give, bit for bit; ``tests/test_rft_solver.py``).
 
     Returns
     -------
@@ -277,15 +285,21 @@ def warm_start(law, xi, el, settings):
         problems that pass did not solve. Convergence is judged by the caller as always.
     """
     fast = getattr(law, "solve_sequential", None)
-    if fast is None or xi.ndim < 2:
+    shape = el.p.shape[:-2] + (3,)
+    if fast is None or len(shape) < 2:
         return xi, False
     speed, length = problem_scales(el.p, el.u, el.w)
     prob = _Problems(el, np.zeros(speed.shape), length, fused=False)
     rtol = 0.1 * settings.tol
-    start = np.asarray(xi, dtype=float).reshape(-1, 3)
     eps, stage_rtol, _ = stage_schedule(settings)  # last stage: rtol itself
-    out = fast(prob.p, prob.u, prob.t, prob.w, start, np.ravel(speed), np.ravel(length), eps,
-               tuple(max(rtol, r) for r in stage_rtol), rtol, 2 * settings.max_iter, xi.shape[-2])
+    T = shape[-2]
+    args = (np.ravel(speed), np.ravel(length), eps, tuple(max(rtol, r) for r in stage_rtol), rtol,
+            2 * settings.max_iter, T)
+    if xi is None:
+        out, start = _lazy_pass(fast, prob, args, start_of, T, rtol)
+    else:
+        start = np.asarray(xi, dtype=float).reshape(-1, 3)
+        out = fast(prob.p, prob.u, prob.t, prob.w, start, *args)
     if out is None:
         return xi, False
     x, res = out
@@ -297,7 +311,29 @@ def warm_start(law, xi, el, settings):
         for e, rt, iters in zip(*stage_schedule(settings)):
             xs = newton_general(law, xs, sub, e * sp, ln, iters, rt)
         x[bad] = xs.reshape(-1, 3)
-    return x.reshape(xi.shape), True
+    return x.reshape(shape), True
+
+
+def _lazy_pass(fast, prob, args, start_of, T, rtol):
+    """The kernel with each gait's first start only, then again, with every start, for the gaits
+    that needed one more (see :func:`warm_start`). Returns ``((xi, residual) or None, starts)``."""
+    G = prob.w.shape[0] // T
+    start = np.zeros((G, T, 3))
+    have = np.zeros((G, T), dtype=bool)
+    start[:, :1] = start_of((slice(None), slice(0, 1)))
+    have[:, 0] = True
+    out = fast(prob.p, prob.u, prob.t, prob.w, start.reshape(-1, 3), *args, have_start=have.ravel())
+    if out is None:
+        return None, start.reshape(-1, 3)
+    x, res = out
+    redo = np.flatnonzero((~(res.reshape(G, T) <= rtol)).any(-1))
+    if redo.size:
+        start[redo] = start_of((redo,))
+        rows = (redo[:, None] * T + np.arange(T)).ravel()
+        sp, ln, *rest = args
+        x[rows], res[rows] = fast(prob.p[rows], prob.u[rows], prob.t[rows], prob.w[rows],
+                                  start[redo].reshape(-1, 3), sp[rows], ln[rows], *rest)
+    return (x, res), start.reshape(-1, 3)
 
 
 class _Subset:

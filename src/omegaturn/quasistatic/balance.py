@@ -239,6 +239,21 @@ def _solve_points(law, el, solver, xi0):
                          max_iter=solver.max_iter)
 
 
+def _coulomb_starts(el, solver):
+    """``start_of(index)`` of :func:`._nonconvex.warm_start`: the compiled isotropic Coulomb
+    solution of some gaits and steps of ``el``, exactly as :func:`_solve_points` solves them in
+    the whole batch (the same power-of-two load factor, each gait's steps in order)."""
+    from ._coulomb_points import solve_coulomb
+    w = scale_loads(el.w)
+    p, u = el.p.reshape((-1,) + el.p.shape[-3:]), el.u.reshape((-1,) + el.u.shape[-3:])
+    w = w.reshape((-1,) + w.shape[-2:])
+
+    def start_of(index):
+        return solve_coulomb(p[index], u[index], w[index], stages=solver.eps_stages, tol=solver.tol,
+                             max_iter=solver.max_iter)[0]
+    return start_of
+
+
 def _solve_iterative(law, el, solver, xi0):
     """Convex laws by dissipation minimization, the others by the globalized Newton iteration."""
     speed, length = problem_scales(el.p, el.u, el.w)
@@ -253,8 +268,10 @@ def _solve_iterative(law, el, solver, xi0):
             # Start from the isotropic Coulomb solution. A law with a compiled warm-started solver
             # (granular RFT) then solves everything in _nonconvex.warm_start.
             if xi0 is None and solver.backend != "numpy" and have_numba():
-                start, _ = _solve_points(Coulomb(), el, solver, None)
-                xi, handled = warm_start(law, start, el, solver)
+                # the Coulomb starts computed where the law's kernel needs them (_nonconvex.warm_start)
+                xi, handled = warm_start(law, None, el, solver, start_of=_coulomb_starts(el, solver))
+                if not handled:
+                    xi, _ = _solve_points(Coulomb(), el, solver, None)
             else:
                 eps = solver.eps_stages
                 xi = _run_stages(minimize_dissipation, Coulomb(), xi, el, speed, length,
