@@ -216,6 +216,11 @@ def test_granular_budget_screens_every_start_in_full_mode_only():
     assert full.gradient == "auto"  # the implicit gradient (screen_fd only if "fd" is asked for)
     assert quick.n_screen == 0
     assert not optimizer_budget(False, None).screen_fd  # Coulomb: exact gradients, screened anyway
+    # the offset turn's two parameters: the default counts (seeds 0-4 agree at 24, 48 and 96 starts)
+    off = optimizer_budget(False, "granular", "offset")
+    assert off.n_screen == off.n_starts == OptimizeSettings().n_starts and off.n_local == OptimizeSettings().n_local
+    assert optimizer_budget(True, "granular", "offset") == quick
+    assert optimizer_budget(False, None, "offset") == OptimizeSettings()
 
 
 def test_cli_optimize_takes_the_granular_budget_except_what_the_user_gave():

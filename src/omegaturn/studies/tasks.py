@@ -175,9 +175,13 @@ def condition_robot(robot: Robot, n_joints: int, theta_max_deg: float) -> Robot:
 #: The full budget of a search in a medium without the closed-form gradient (granular RFT), see
 #: :func:`optimizer_budget`; ``omegaturn optimize`` takes it for such a medium too.
 IMPLICIT_MEDIUM_BUDGET = {"n_starts": 96, "n_local": 6, "n_screen": 96, "screen_fd": True}
+#: The same for the offset turn's two parameters (A, kappa): the optimizer's default counts (48
+#: starts, every one screened, 4 full runs). Seeds 0-4 all end at 113.2644 deg in granular RFT with
+#: 96, 48 and 24 starts (5.0 s CPU per search at 48 against 11 s at 96).
+OFFSET_IMPLICIT_BUDGET = dict(IMPLICIT_MEDIUM_BUDGET, n_starts=48, n_screen=48, n_local=4)
 
 
-def optimizer_budget(quick: bool, medium: str | None = None):
+def optimizer_budget(quick: bool, medium: str | None = None, family: str = "two-wave"):
     """Optimizer budget of a study task: the optimizer's defaults, for ``quick`` too, so that quick
     mode changes the time (coarser k_o grid, fewer trials), never a row's answer: a budget of 24
     screened starts and 3 full runs missed the default's optimum by 2 to 10 deg on 3 of the 23
@@ -195,12 +199,16 @@ def optimizer_budget(quick: bool, medium: str | None = None):
         Quick mode.
     medium : str or None
         Medium spec (None: isotropic Coulomb friction).
+    family : {"two-wave", "offset"}
+        The gait family: the offset turn's two parameters take :data:`OFFSET_IMPLICIT_BUDGET` in
+        such a medium.
     """
     from ..design import OptimizeSettings
     if getattr(parse_medium(medium), "closed_form", "") != "isotropic-coulomb":
         # implicit gradients: every start screened in full mode (differences too, if asked for)
-        return (OptimizeSettings(n_starts=12, n_local=1, max_iter=40, n_screen=0) if quick
-                else OptimizeSettings(**IMPLICIT_MEDIUM_BUDGET))
+        if quick:
+            return OptimizeSettings(n_starts=12, n_local=1, max_iter=40, n_screen=0)
+        return OptimizeSettings(**(OFFSET_IMPLICIT_BUDGET if family == "offset" else IMPLICIT_MEDIUM_BUDGET))
     return OptimizeSettings()  # quick too: a smaller budget moved 3 of 23 conditions by 2-10 deg
 
 
@@ -214,7 +222,7 @@ def _offset_turn(task: TurnTask):
     # A in [0, theta_max], kappa in [-theta_max, theta_max]; infeasible starts are shrunk towards
     # the straight, still body (feasible for any robot).
     return maximize_turning(OffsetFamily.for_robot(robot, k=task.k_f), robot, medium=parse_medium(task.medium),
-                            seed=task.seed, optimizer=optimizer_budget(task.quick, task.medium))
+                            seed=task.seed, optimizer=optimizer_budget(task.quick, task.medium, "offset"))
 
 
 def run_task(task: TurnTask) -> dict:
