@@ -211,3 +211,38 @@ def test_contact_record_reads_the_normal_force_mj_contact_force_gives():
         assert loop["obstacle_force"][0] == ref
         seen += len(obst) > 0
     assert seen > 0  # the check met peg contacts
+
+
+def test_compiled_tick_records_equal_the_numpy_ones():
+    """The tick loop's compiled bookkeeping (``sim/_tick_kernel.py``): the records are the numpy
+    copies bit for bit, and the state verdict is the stability monitor's, on a good state and on
+    each kind of bad one (a warning counter, a NaN, a module out of bounds)."""
+    from omegaturn.sim import build_scene
+    from omegaturn.sim._ticks import Probes
+    from omegaturn.sim._tick_kernel import record_tick, state_ok
+    from omegaturn.sim.stability import StabilityMonitor
+    sc = build_scene(OMEGA, Robot(n_joints=8), PegBoard(spacing_bl=0.3), seed=2)
+    m, d = sc.model, sc.data
+    pr = Probes.of(sc)
+    mujoco.mj_step(m, d, 30)
+    rng = np.random.default_rng(0)
+    cmd, tau, ext, amps, dev = (rng.normal(size=8), rng.normal(size=8), rng.normal(size=8), rng.normal(size=2),
+                                rng.normal(size=2))
+    shapes = [(3,) + d.site_xpos[pr.bb_ids].shape, (3,) + d.site_xpos[pr.mk_ids].shape, (3, 8), (3, m.nq), (3, 8),
+              (3, 8), (3, 8), (3, 2), (3, 2)]
+    got = [np.full(s, np.nan) for s in shapes]
+    record_tick(1, d.site_xpos, pr.bb_ids, pr.mk_ids, d.qpos, pr.yaw_q, cmd, tau, ext, amps, dev, *got)
+    want = [d.site_xpos[pr.bb_ids], d.site_xpos[pr.mk_ids], d.qpos[pr.yaw_q], d.qpos, cmd, tau, ext, amps,
+            amps - dev]
+    for g, w in zip(got, want):
+        assert np.array_equal(g[1], w) and np.isnan(g[0]).all() and np.isnan(g[2]).all()
+    mon = StabilityMonitor(m, d, pr.body_ids, body_length_m=Robot(n_joints=8).body_length_m, escape_bl=2.0, cycles=1)
+    views = (d.warning.number, d.qpos, d.qvel, d.xpos, mon.body_ids, mon.reference, mon.limits)
+    assert state_ok(*views) and mon.check(0.0)
+    for spoil, undo in ((lambda: d.qvel.__setitem__(3, np.nan), lambda: d.qvel.__setitem__(3, 0.0)),
+                        (lambda: setattr(d.warning[2], "number", 1), lambda: setattr(d.warning[2], "number", 0)),
+                        (lambda: d.xpos.__setitem__((pr.body_ids[4], 0), 99.0), lambda: mujoco.mj_forward(m, d))):
+        spoil()
+        assert not state_ok(*views) and not mon.check(0.0)
+        undo()
+        assert state_ok(*views)

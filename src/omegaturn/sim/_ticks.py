@@ -80,6 +80,11 @@ def record_contacts(rec, k, m, d, pr: Probes, force6):
     if not nc:
         rec["self_contacts"][k] = rec["obstacle_contacts"][k] = rec["obstacle_force"][k] = 0.0
         return
+    if pr.elliptic:  # compiled: the same counts, and the forces summed in the same order
+        con = d.contact
+        n_self, n_obst, fsum = _kernels().contact_counts(con.geom, con.efc_address, d.efc_force, pr.pair_kind)
+        rec["self_contacts"][k], rec["obstacle_contacts"][k], rec["obstacle_force"][k] = n_self, n_obst, fsum
+        return
     kind = pr.pair_kind[d.contact.geom1[:nc], d.contact.geom2[:nc]]
     rec["self_contacts"][k] = np.count_nonzero(kind == 1)
     obst = np.flatnonzero(kind == 2)
@@ -95,3 +100,9 @@ def record_contacts(rec, k, m, d, pr: Probes, force6):
             mujoco.mj_contactForce(m, d, int(ci), force6)
             fsum += abs(force6[0])
     rec["obstacle_force"][k] = fsum
+
+
+def _kernels():
+    """The compiled per-tick helpers (numba is imported on first use, not with the module)."""
+    from . import _tick_kernel
+    return _tick_kernel

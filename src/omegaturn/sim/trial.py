@@ -43,6 +43,7 @@ from .measure import chain_heading, link_poses, marker_heading, rotation_per_cyc
 from .model import ModelParams, mujoco_module
 from .scene import OPEN_LOOP, SimSettings, build_scene, resolve_sim
 from ._ticks import Probes, record_contacts
+from ._ticks import _kernels as _tick_kernels
 from .stability import StabilityMonitor, UnstableSimulationError, captured_mujoco_warnings, classify_trial
 
 __all__ = ["TrialResult", "run_trial", "flat_baseline", "expected_turn_sign"]
@@ -312,30 +313,26 @@ def _simulate_ticks(scene, ctrl, pr: Probes, monitor: StabilityMonitor, sim: Sim
     r_bb, r_mk, r_theta, r_qpos, r_cmd, r_torque, r_ext, r_amp, r_nom = (
         rec[key] for key in ("backbone", "markers", "theta", "qpos", "theta_cmd", "torque", "tau_ext", "amplitudes",
                              "nominal"))
-    step, check = ctrl.step, monitor.check
+    step = ctrl.step
+    kern = _tick_kernels()
+    ok, record = kern.state_ok, kern.record_tick
+    views = (d.warning.number, qpos, d.qvel, d.xpos, monitor.body_ids, monitor.reference, monitor.limits)
     wall0 = time.perf_counter()
     for k in range(n_ticks + 1):
         t = k / rate
+        if k and not ok(*views):  # the state after the last step; the full check words the message
+            stable = monitor.check(t)
         tau_meas = sensordata[torque_adr]  # fancy indexing: a copy
         cmd = step(t, tau_meas)
         ctrl_in[yaw_act] = cmd
         if n_pitch_cmd:
             ctrl_in[pitch_act] = _pitch_commands(nominal, ctrl.phase(t), n_pitch, pitch_links)
-        r_bb[k] = site_xpos[bb_ids]
-        r_mk[k] = site_xpos[mk_ids]
-        r_theta[k] = qpos[yaw_q]
-        r_qpos[k] = qpos
-        r_cmd[k] = cmd
-        r_torque[k] = tau_meas
-        r_ext[k] = ctrl.tau_ext
-        amps = ctrl.amplitudes
-        r_amp[k] = amps
-        r_nom[k] = amps - ctrl.deviation
+        record(k, site_xpos, bb_ids, mk_ids, qpos, yaw_q, cmd, tau_meas, ctrl.tau_ext, ctrl.amplitudes,
+               ctrl.deviation, r_bb, r_mk, r_theta, r_qpos, r_cmd, r_torque, r_ext, r_amp, r_nom)
         record_contacts(rec, k, m, d, pr, force6)
         if not stable or k == n_ticks:
             break
         mujoco.mj_step(m, d, sub)
-        stable = check((k + 1) / rate)
     wall = time.perf_counter() - wall0
     return {key: v[:k + 1] for key, v in rec.items()}, wall, stable
 
