@@ -102,7 +102,12 @@ def record_contacts(rec, k, m, d, pr: Probes, force6):
     rec["obstacle_force"][k] = fsum
 
 
+_KERNELS: list = []
+
+
 def _kernels():
     """The compiled per-tick helpers (numba is imported on first use, not with the module)."""
-    from . import _tick_kernel
-    return _tick_kernel
+    if not _KERNELS:
+        from . import _tick_kernel
+        _KERNELS.append(_tick_kernel)
+    return _KERNELS[0]
