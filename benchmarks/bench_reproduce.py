@@ -7,7 +7,9 @@
 
 Targets (issue 12, tightened from issue 4's 10 and 2 minutes): under 2 minutes in full and under
 30 s with --quick, on 2 cores, from an empty cache (the load average is printed: a loaded machine
-misses them). Also
+misses them; so is the CPU time of one N = 8 optimization, the yardstick of the machine's speed,
+which on the shared development machine varied by up to half between runs hours apart: the same
+tree took 207 s and 307 s). Also
 prints the time of a cached rerun (should be seconds: every reused quasi-static row is simulated
 again to check it, about a millisecond each), as a ratio against the first run.
 """
@@ -24,6 +26,19 @@ from omegaturn.report import write_report
 from omegaturn.studies.reproduce import reproduce
 
 
+def _reference_cpu_s() -> float:
+    """CPU seconds of the optimizer's timing case (warm), the yardstick of this machine's speed."""
+    import numpy as np
+
+    from omegaturn import Robot
+    from omegaturn.design import OptimizeSettings, optimize_two_wave
+    robot = Robot(n_joints=8, theta_max=np.pi / 2)
+    optimize_two_wave(robot, k_f=1.5, k_o=1.0, optimizer=OptimizeSettings(n_starts=2, n_local=1, max_iter=2))
+    t = time.process_time()
+    optimize_two_wave(robot, k_f=1.5, k_o=1.0, seed=0)
+    return time.process_time() - t
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
@@ -34,6 +49,9 @@ def main():
     args = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; targets (issue 12): "
           f"full <= 120 s, --quick <= 30 s on 2 cores from an empty cache")
+    print(f"machine speed now: one N = 8 hard-ground optimization takes {_reference_cpu_s():.2f} s CPU (the README's "
+          f"optimizer row: 1.51 s); this shared machine's speed varied by up to half between runs hours "
+          f"apart, so compare two trees run one after the other, not numbers from different hours")
     with tempfile.TemporaryDirectory() as tmp:
         cache = Path(tmp) / "cache"
         runs = []
