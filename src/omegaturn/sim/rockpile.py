@@ -169,8 +169,10 @@ def _pile_key(env, body_length_m, seed):
     return shape, float(body_length_m), int(seed)
 
 
-#: Piles poured ahead by :func:`prepare_piles`, by :func:`_pile_key`.
+#: Piles poured ahead by :func:`prepare_piles`, by :func:`_pile_key` (at most :data:`PREPARED_MAX`,
+#: the newest; the default pile, 202 rocks, pickles to 116 kB).
 _PREPARED: dict = {}
+PREPARED_MAX = 256
 
 
 def _pour_job(key):
@@ -196,6 +198,8 @@ def prepare_piles(requests, *, workers: int) -> int:
     keys = [k for k in keys if k not in _PREPARED]
     for k, pile in zip(keys, run_jobs(_pour_job, keys, workers=workers)):
         _PREPARED[k] = pile
+    while len(_PREPARED) > PREPARED_MAX:  # a long-lived process (the explore server) keeps the newest
+        del _PREPARED[next(iter(_PREPARED))]
     return len(keys)
 
 
