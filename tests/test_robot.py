@@ -104,3 +104,22 @@ def test_joint_limit_margin():
 def test_robot_validation_names_the_field(kw, field):
     with pytest.raises(InputError, match=field):
         Robot(**kw)
+
+
+def test_per_link_arrays_are_built_once_and_read_only():
+    """``lengths``, ``widths``, ``masses`` and ``limits`` are built once per (frozen) robot and handed
+    out read-only: the optimizer asks for them thousands of times per search, and a caller that
+    wrote into one would change the robot for everyone; ``with_`` builds a new robot with its own."""
+    import dataclasses
+    import pickle
+    r = Robot(n_joints=4, link_lengths_m=[0.1, 0.2, 0.15, 0.12, 0.1])
+    for name in ("lengths", "widths", "masses", "limits"):
+        a = getattr(r, name)
+        assert a is getattr(r, name) and not a.flags.writeable
+        with pytest.raises(ValueError):
+            a[0] = 1.0
+    assert r.lengths.tolist() == [0.1, 0.2, 0.15, 0.12, 0.1] and r.widths.tolist() == [0.05] * 5
+    assert r == Robot(n_joints=4, link_lengths_m=[0.1, 0.2, 0.15, 0.12, 0.1]) and hash(r) == hash(pickle.loads(pickle.dumps(r)))
+    s = dataclasses.replace(r, link_lengths_m=None, link_length_m=0.3)
+    assert s.lengths.tolist() == [0.3] * 5 and r.lengths[0] == 0.1
+    assert r.with_(theta_max=1.0).limits.tolist() == [1.0] * 4

@@ -147,31 +147,39 @@ class Robot:
     def n_links(self) -> int:
         return self.n_joints + 1
 
+    def _array(self, name: str, values, count: int) -> np.ndarray:
+        """A per-link (or per-joint) array, built once per robot and read-only (the optimizer asks
+        for the lengths and widths some 4 000 times per search; a robot is frozen, so they cannot
+        go stale, and a caller that needs to change one takes a copy)."""
+        a = self.__dict__.get(name)
+        if a is None:
+            a = np.full(count, float(values)) if np.ndim(values) == 0 else np.array(values, dtype=float)
+            a.flags.writeable = False
+            self.__dict__[name] = a
+        return a
+
     @property
     def masses(self) -> np.ndarray:
-        """Link masses (N + 1,), kg."""
-        return np.asarray(self._masses, dtype=float)
+        """Link masses (N + 1,), kg (read-only)."""
+        return self._array("_masses_a", self._masses, self.n_links)
 
     @property
     def lengths(self) -> np.ndarray:
-        """Link lengths (N + 1,), m, head link first."""
-        if self.link_lengths_m is None:
-            return np.full(self.n_links, float(self.link_length_m))
-        return np.asarray(self.link_lengths_m, dtype=float)
+        """Link lengths (N + 1,), m, head link first (read-only)."""
+        v = self.link_length_m if self.link_lengths_m is None else self.link_lengths_m
+        return self._array("_lengths_a", v, self.n_links)
 
     @property
     def widths(self) -> np.ndarray:
-        """Link widths (N + 1,), m."""
-        if self.link_widths_m is None:
-            return np.full(self.n_links, float(self.link_width_m))
-        return np.asarray(self.link_widths_m, dtype=float)
+        """Link widths (N + 1,), m (read-only)."""
+        v = self.link_width_m if self.link_widths_m is None else self.link_widths_m
+        return self._array("_widths_a", v, self.n_links)
 
     @property
     def limits(self) -> np.ndarray:
-        """Joint limits (N,), rad, joint 1 first."""
-        if self.joint_limits is None:
-            return np.full(self.n_joints, float(self.theta_max))
-        return np.asarray(self.joint_limits, dtype=float)
+        """Joint limits (N,), rad, joint 1 first (read-only)."""
+        v = self.theta_max if self.joint_limits is None else self.joint_limits
+        return self._array("_limits_a", v, self.n_joints)
 
     @property
     def modules(self) -> tuple[int, ...]:

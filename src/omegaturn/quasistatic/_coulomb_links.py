@@ -611,7 +611,8 @@ def solve_links(c, t, uc, dalpha, load, *, link_length, stages, tol, max_iter, p
         return np.ascontiguousarray(a, dtype=np.float64).reshape((-1, T, NL, 2))
 
     def f1(a):
-        return np.ascontiguousarray(np.broadcast_to(a, c.shape[:-1]), dtype=np.float64).reshape((-1, T, NL))
+        a = a if np.shape(a) == c.shape[:-1] else np.broadcast_to(a, c.shape[:-1])  # the same values
+        return np.ascontiguousarray(a, dtype=np.float64).reshape((-1, T, NL))
 
     cm = f2(c)
     xi = np.empty(cm.shape[:2] + (3,))

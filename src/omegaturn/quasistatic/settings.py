@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -166,6 +167,16 @@ def schedule_arrays(stages, tol, max_iter):
     iters : ndarray of int64, shape (S,)
         Newton iterations of each stage.
     """
+    return _schedule_arrays(tuple(float(e) for e in stages), float(tol), int(max_iter))
+
+
+@functools.lru_cache(maxsize=64)
+def _schedule_arrays(stages, tol, max_iter):
+    """:func:`schedule_arrays` of hashable arguments, built once (read-only: the kernels only read
+    them, and every solve asks)."""
     import numpy as np
     eps, rtol, iters = schedule_of(stages, tol, max_iter)
-    return np.array(eps), np.array(rtol), np.array(iters, dtype=np.int64)
+    out = np.array(eps), np.array(rtol), np.array(iters, dtype=np.int64)
+    for a in out:
+        a.flags.writeable = False
+    return out
