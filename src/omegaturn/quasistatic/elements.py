@@ -70,8 +70,8 @@ def body_elements(theta, dtheta, robot: Robot, *, n_quad: int, support=None, fra
 
 
 #: Shapes from which :func:`body_elements` loads numba for its kernel when no kernel has loaded it
-#: yet (importing numba and the cached kernel costs about 0.2 s; a short simulation's 64 shapes
-#: take 0.3 ms in numpy, so the command line's quick jobs stay without numba).
+#: yet (importing numba costs about 0.3 s; a short simulation's 64 shapes take about 2 ms in numpy,
+#: 4096 about 0.13 s, so the command line's quick jobs stay without numba).
 KERNEL_MIN_SHAPES = 4096
 
 
