@@ -182,9 +182,10 @@ def _pour_job(key):
 def prepare_piles(requests, *, workers: int) -> int:
     """Pour the piles of ``requests`` (``(env, body_length_m, seed)`` triples) in parallel, here,
     so that the trial processes forked afterwards inherit them instead of each pouring the seeds it
-    meets (a pile takes about 1.4 s; a rock-pile study runs every seed with five gaits, and two
-    workers used to pour most seeds twice). The piles are the same, bit for bit: the pour is
-    deterministic. Returns how many piles were poured.
+    meets (a pile takes about 0.85 s to pour; a rock-pile study runs every seed with five gaits, and
+    the pool hands a seed's trials to whichever worker is free: a study of 6 seeds on 2 workers
+    poured 11 piles before, 6 now). The piles are the same, bit for bit: the pour is deterministic.
+    Returns how many piles were poured.
 
     Parameters
     ----------
