@@ -179,24 +179,26 @@ def test_failed_animation_leaves_the_old_file_and_no_temporary(tmp_path):
         assert im.format == "GIF" and im.n_frames == 3
 
 
-def test_the_fast_check_defers_every_doubt_to_the_full_one():
-    """``StabilityMonitor.check`` first sums the state (one finite test for all of it): a state
-    whose every number is finite but whose sum overflows must still pass, judged number by number;
-    a NaN, a warning counter or a module out of bounds must still fail with its message."""
+def test_the_compiled_verdict_and_the_monitor_agree_on_every_kind_of_state():
+    """The tick loop asks the compiled verdict (``sim/_tick_kernel.state_ok``) and the monitor only
+    when it says no: finite numbers whose sum would overflow are still a good state for both, and a
+    NaN, a warning counter or a module out of bounds fail both, with the monitor's message."""
     from omegaturn.sim import build_scene
+    from omegaturn.sim._tick_kernel import state_ok
     from omegaturn.sim.stability import StabilityMonitor
     scene = build_scene(GAIT, ROBOT)
     m, d = scene.model, scene.data
     ids = [m.body(b).id for b in scene.names.modules]
     mon = StabilityMonitor(m, d, ids, body_length_m=ROBOT.body_length_m, escape_bl=2.0, cycles=1)
-    assert mon.check(0.0)
+    views = (d.warning.number, d.qpos, d.qvel, d.xpos, mon.body_ids, mon.reference, mon.limits)
+    assert mon.check(0.0) and state_ok(*views)
     d.qvel[:2] = 1e308  # finite, but 2e308 overflows
-    assert not mon._fast_ok() and mon.check(0.1) and mon.message == ""
+    assert state_ok(*views) and mon.check(0.1) and mon.message == ""
     d.qvel[0] = np.nan
-    assert not mon.check(0.2) and "non-finite state" in mon.message
+    assert not state_ok(*views) and not mon.check(0.2) and "non-finite state" in mon.message
     d.qvel[:] = 0.0
     d.warning[1].number = 1
-    assert not mon.check(0.3) and "MuJoCo warning" in mon.message
+    assert not state_ok(*views) and not mon.check(0.3) and "MuJoCo warning" in mon.message
     d.warning[1].number = 0
     d.xpos[ids[0], 2] = 10.0
-    assert not mon.check(0.4) and "left the scene" in mon.message
+    assert not state_ok(*views) and not mon.check(0.4) and "left the scene" in mon.message

@@ -77,24 +77,6 @@ class StabilityMonitor:
         #: MuJoCo's own warning texts, when collected (:func:`captured_mujoco_warnings`).
         self.texts: list[str] = []
 
-    def _fast_ok(self) -> bool:
-        """The three tests of :meth:`check` at once, on views bound at the first call: no warning,
-        a finite state (a sum of finite numbers that overflows is sent to the full check, which
-        judges each number), no module out of bounds. False sends :meth:`check` through the tests
-        one by one, which word the message."""
-        v = self.__dict__.get("_views")
-        if v is None:
-            d = self.data
-            v = self._views = (d.warning.number, d.qpos, d.qvel, d.xpos, self.body_ids, self.reference, self.limits)
-        warn, qpos, qvel, xpos, ids, ref, lim = v
-        try:  # exact sums: a sum of finite numbers too large for a float raises instead of warning
-            total = math.fsum(qpos.tolist()) + math.fsum(qvel.tolist())
-        except (OverflowError, ValueError):
-            return False
-        if warn.any() or not math.isfinite(total):
-            return False
-        return not (np.abs(xpos[ids] - ref) > lim).any()
-
     def warnings(self) -> dict[str, int]:
         """Non-zero MuJoCo warning counters so far, by name (e.g. ``{"mjWARN_BADQACC": 1}``)."""
         n = self.data.warning.number
@@ -109,8 +91,6 @@ class StabilityMonitor:
             Time of the current control tick (s), for the message.
         """
         d = self.data
-        if self._fast_ok():
-            return True
         if d.warning.number.any():
             self.message = f"MuJoCo warning {', '.join(self.warnings())} by t = {t:.2f} s"
             if self.texts:
