@@ -31,9 +31,10 @@ def _reference_cpu_s() -> float:
     import numpy as np
 
     from omegaturn import Robot
-    from omegaturn.design import OptimizeSettings, optimize_two_wave
+    from omegaturn.design import optimize_two_wave
     robot = Robot(n_joints=8, theta_max=np.pi / 2)
-    optimize_two_wave(robot, k_f=1.5, k_o=1.0, optimizer=OptimizeSettings(n_starts=2, n_local=1, max_iter=2))
+    # warm: the first full search also loads the kernels a small one never calls (about 0.9 s)
+    optimize_two_wave(robot, k_f=1.5, k_o=1.0, seed=0)
     t = time.process_time()
     optimize_two_wave(robot, k_f=1.5, k_o=1.0, seed=0)
     return time.process_time() - t
