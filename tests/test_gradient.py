@@ -14,7 +14,7 @@ from omegaturn.design.problem import Problem, Tally
 from omegaturn.gaits.base import phase_grid
 from omegaturn.media import Coulomb, parse_medium
 from omegaturn.quasistatic import rotation_per_cycle
-from omegaturn.quasistatic.gradient import rotation_gradient
+from omegaturn.quasistatic.gradient import implicit_rotation_and_gradient_later, rotation_gradient
 
 DEG = np.pi / 180
 # A tight solver tolerance: the differences divide the solver's residual by the step, and a 1e-12
@@ -338,3 +338,23 @@ def test_implicit_gradient_in_the_head_frame_of_a_robot_with_unequal_links():
     pr = Problem(fam, robot, parse_medium("granular"), SolverSettings(tol=1e-10, frame="head"), OptimizeSettings())
     assert pr.gradient_path == "implicit"
     assert checked_against_differences(pr, 5, 2, h=1e-5) == 2
+
+
+@pytest.mark.parametrize("spec", ["granular", "anisotropic"])
+def test_implicit_gradient_sums_compiled_and_in_numpy_agree(spec, monkeypatch):
+    # dR/dp is summed by a compiled kernel (quasistatic/_gradient_kernel.py); its numpy twin is the
+    # path without numba: the same formulas in another summation order, so the same derivatives to
+    # rounding (1e-12 relative).
+    import omegaturn.quasistatic.gradient as gradient_module
+    robot = Robot(n_joints=7, theta_max=90 * DEG)
+    tau = phase_grid(32, midpoints=True)
+    th = 0.6 * np.sin(tau[:, None] + np.arange(7))
+    dth = 0.6 * np.cos(tau[:, None] + np.arange(7))
+    rng = np.random.default_rng(4)
+    J, dJ = rng.normal(size=(3,) + th.shape), rng.normal(size=(3,) + th.shape)
+    _, ok, grad = implicit_rotation_and_gradient_later(th, dth, robot, parse_medium(spec), SolverSettings(n_steps=32))
+    assert ok
+    compiled = grad(J, dJ)
+    monkeypatch.setattr(gradient_module, "have_numba", lambda: False)
+    numpy_twin = grad(J, dJ)
+    assert np.abs(compiled - numpy_twin).max() <= 1e-12 * np.abs(numpy_twin).max()

@@ -471,7 +471,7 @@ def _link_elements_mean_frame(theta, dtheta, L, masses, gravity, support, use_su
     """Per-link elements in the mean frame (centre of mass, mass-weighted mean link orientation).
 
     theta, dtheta: (M, T, N); support: (M, T, N+1) (read only if use_support). Outputs c, t, uc:
-    (M, T, N+1, 2); da, W: (M, T, N+1). Mirrors ``_coulomb_points._elements_mean_frame`` (and
+    (M, T, N+1, 2); da, W: (M, T, N+1). Mirrors ``_elements_kernel.elements_kernel`` (and
     ``quasistatic.body_elements``): a point at offset s along link i has body-frame position
     ``c + s t`` and shape velocity ``uc + s da J t``.
     """

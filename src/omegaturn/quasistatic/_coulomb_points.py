@@ -10,22 +10,17 @@ The Coulomb coefficient mu cancels from the balance (every force scales with it)
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numpy as np
 
-from ._kernel_common import (HAVE_NUMBA, armijo_ok, chain_mean_frame, chain_workspace, link_lengths, rel,
-                             solve_sym3, speed_length, store_terms, viscous_start)
+from . import _elements_kernel
+from ._kernel_common import HAVE_NUMBA, armijo_ok, link_lengths, rel, solve_sym3, speed_length, store_terms, viscous_start
 from ._kernel_common import njit as _njit
+from .elements import gauss_legendre
 from .settings import schedule_arrays
 
 __all__ = ["HAVE_NUMBA", "solve_coulomb", "cycle_coulomb"]
-
-
-@functools.lru_cache(maxsize=64)
-def _gauss(n):
-    return np.polynomial.legendre.leggauss(n)
 
 
 @_njit
@@ -197,47 +192,6 @@ def solve_coulomb(p, u, w, *, stages, tol, max_iter):
     return xi.reshape(lead + (T, 3)), res.reshape(lead + (T,))
 
 
-@_njit
-def _elements_mean_frame(theta, dtheta, L, masses, snodes, wnodes, gravity, support, use_support,
-                         p, u, w):
-    """Body elements in the mean frame (centre of mass, mass-weighted mean link orientation).
-
-    theta, dtheta: (M, T, N); support: (M, T, N+1) (read only if use_support);
-    outputs p, u: (M, T, (N+1)*Q, 2), w: (M, T, (N+1)*Q). Mirrors quasistatic.body_elements.
-    L: (N+1,) link lengths; snodes: (N+1, Q) offsets of the nodes along each link.
-    """
-    M, T, N = theta.shape
-    NL = N + 1
-    Q = snodes.shape[1]
-    mtot, a, da, cx, cy, dcx, dcy, cos_a, sin_a = chain_workspace(masses)
-    for m in range(M):
-        for k in range(T):
-            comx, comy, dcomx, dcomy, ang, dang = chain_mean_frame(
-                theta[m, k], dtheta[m, k], L, masses, mtot, a, da, cx, cy, dcx, dcy, cos_a, sin_a)
-            c0 = math.cos(ang)
-            s0 = math.sin(ang)
-            for i in range(NL):
-                ct = cos_a[i]
-                st = sin_a[i]
-                sup = support[m, k, i] if use_support else 1.0
-                load = masses[i] * gravity * sup
-                for q in range(Q):
-                    s = snodes[i, q]
-                    j = i * Q + q
-                    rx = cx[i] + s * ct - comx
-                    ry = cy[i] + s * st - comy
-                    ux = dcx[i] - s * st * da[i] - dcomx
-                    uy = dcy[i] + s * ct * da[i] - dcomy
-                    qx = c0 * rx + s0 * ry
-                    qy = -s0 * rx + c0 * ry
-                    p[m, k, j, 0] = qx
-                    p[m, k, j, 1] = qy
-                    # R(-ang)(u - dcom) - dang * J q
-                    u[m, k, j, 0] = c0 * ux + s0 * uy + dang * qy
-                    u[m, k, j, 1] = -s0 * ux + c0 * uy - dang * qx
-                    w[m, k, j] = load * wnodes[q]
-
-
 def cycle_coulomb(theta, dtheta, *, link_length, masses, n_quad, gravity, support, stages, tol,
                   max_iter):
     """Mean-frame body velocities straight from joint angles: elements and solve, compiled.
@@ -252,22 +206,12 @@ def cycle_coulomb(theta, dtheta, *, link_length, masses, n_quad, gravity, suppor
     th = theta.reshape((-1, T, N))
     dth = np.ascontiguousarray(np.broadcast_to(dtheta, theta.shape), dtype=np.float64).reshape((-1, T, N))
     M = th.shape[0]
-    x, wq = _gauss(int(n_quad))
-    L = link_lengths(link_length, N + 1)
-    snodes = np.ascontiguousarray(0.5 * L[:, None] * x[None, :])
-    P = (N + 1) * n_quad
-    p = np.empty((M, T, P, 2))
-    u = np.empty((M, T, P, 2))
-    w = np.empty((M, T, P))
-    if support is None:
-        sup = np.ones((1, 1, 1))
-        use = False
-    else:
-        sup = np.ascontiguousarray(np.broadcast_to(support, lead + (T, N + 1)),
-                                   dtype=np.float64).reshape((-1, T, N + 1))
-        use = True
-    _elements_mean_frame(th, dth, L, np.asarray(masses, dtype=np.float64), snodes,
-                         0.5 * wq, float(gravity), sup, use, p, u, w)
+    x, wq = gauss_legendre(int(n_quad))
+    sup = None if support is None else np.broadcast_to(support, lead + (T, N + 1)).reshape((-1, T, N + 1))
+    # the elements of quasistatic.body_elements (mean frame), by its compiled kernel
+    p, u, _, w, _, _, _ = _elements_kernel.run(th, dth, link_lengths(link_length, N + 1),
+                                               np.asarray(masses, dtype=np.float64), x, wq, float(gravity),
+                                               False, sup)
     xi = np.empty((M, T, 3))
     res = np.empty((M, T))
     _solve_all(p, u, w, *schedule_arrays(stages, tol, max_iter), xi, res)

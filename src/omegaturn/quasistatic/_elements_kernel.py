@@ -6,8 +6,9 @@ granular search that was 12 of 34 CPU seconds (``benchmarks/bench_optimize.py ti
 granular``, profiled). This kernel walks each shape once: the chain kinematics and mean frame of
 :func:`._kernel_common.chain_mean_frame`, then every quadrature point rotated into the body frame.
 Same formulas in the same order, so the numbers agree with the numpy version to rounding
-(``tests/test_quasistatic_elements.py`` checks 1e-13 m on random shapes, both frames, unequal links,
-partial support).
+(``tests/test_quasistatic.py`` checks 1e-13 m on random shapes, both frames, unequal links,
+partial support). The compiled isotropic-Coulomb point solver (:mod:`._coulomb_points`) takes its
+elements from here too.
 """
 
 from __future__ import annotations
@@ -81,9 +82,10 @@ def elements_kernel(th, dth, L, masses, xq, wq, gravity, head, p, u, t, w, frame
                 w[k, e] = load * (0.5 * wq[q])
 
 
-def run(theta, dtheta, lengths, masses, xq, wq, gravity, head):
+def run(theta, dtheta, lengths, masses, xq, wq, gravity, head, support=None):
     """Allocate and fill the arrays for ``theta``, ``dtheta`` of shape (..., T, N); returns
-    ``(p, u, t, w, frame_angle, frame_origin, mean_angle)`` in the batch shape (..., T)."""
+    ``(p, u, t, w, frame_angle, frame_origin, mean_angle)`` in the batch shape (..., T). ``support``
+    (..., T, N+1) or None: the fraction of each link's load on the ground."""
     batch = theta.shape[:-1]
     N = theta.shape[-1]
     th = np.ascontiguousarray(theta, dtype=float).reshape(-1, N)
@@ -94,5 +96,9 @@ def run(theta, dtheta, lengths, masses, xq, wq, gravity, head):
     fa, fo, ma = np.empty(S), np.empty((S, 2)), np.empty(S)
     elements_kernel(th, dth, np.ascontiguousarray(lengths, dtype=float), np.ascontiguousarray(masses, dtype=float),
                     xq, wq, float(gravity), bool(head), p, u, t, w, fa, fo, ma)
-    return (p.reshape(batch + (E, 2)), u.reshape(batch + (E, 2)), t.reshape(batch + (E, 2)), w.reshape(batch + (E,)),
+    w = w.reshape(batch + (E,))
+    if support is not None:
+        NL, Q = N + 1, xq.shape[0]
+        w = (w.reshape(batch + (NL, Q)) * np.asarray(support, dtype=float)[..., :, None]).reshape(w.shape)
+    return (p.reshape(batch + (E, 2)), u.reshape(batch + (E, 2)), t.reshape(batch + (E, 2)), w,
             fa.reshape(batch), fo.reshape(batch + (2,)), ma.reshape(batch))

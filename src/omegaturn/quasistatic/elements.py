@@ -103,10 +103,7 @@ def _compiled(theta, dtheta, robot, n_quad, support, frame, gravity):
         raise InputError(f"dtheta: shape {dtheta.shape} differs from theta's {theta.shape}")
     x, wq = gauss_legendre(n_quad)
     p, u, t, w, fa, fo, ma = _elements_kernel.run(theta, dtheta, robot.lengths, robot.masses, x, wq, gravity,
-                                                  frame == "head")
-    if support is not None:
-        support = np.asarray(support, dtype=float)
-        w = (w.reshape(w.shape[:-1] + (robot.n_links, n_quad)) * support[..., :, None]).reshape(w.shape)
+                                                  frame == "head", support)
     return BodyElements(p, u, t, w, fa, fo, ma)
 
 
