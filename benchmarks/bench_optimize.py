@@ -137,7 +137,7 @@ def clearance_check(pr, rng, n):
     """The clearance's joint-space gradient: exact (closest pair) vs central differences (the
     former method: 2N clearance evaluations per constraint row), on non-penetrating shapes of
     random gaits."""
-    from omegaturn.design.problem import CLEARANCE_FD_STEP, clearance_gradient
+    from omegaturn.design.derivatives import CLEARANCE_FD_STEP, clearance_gradient
     from omegaturn.geometry.feasibility import clearance
     sb = pr.family.sample_box
     th = np.concatenate([pr.family.angles([pr.family.gait(rng.uniform(sb[:, 0], sb[:, 1]))], pr.tau_c)[0][::8]

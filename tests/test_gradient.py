@@ -116,7 +116,7 @@ def test_clearance_gradient_is_exact_and_its_value_the_kernels():
     # ~1e-8 relative) except at ties between two closest pairs (a kink: measured on < 1 % of
     # random shapes; those are left out by comparing the median and the 95th percentile).
     from omegaturn.design._clearance_grad import clearance_and_gradient
-    from omegaturn.design.problem import clearance_gradient
+    from omegaturn.design.derivatives import clearance_gradient
     from omegaturn.geometry.feasibility import clearance
     robot = Robot(n_joints=7, link_lengths_m=[0.12, 0.14, 0.16, 0.13, 0.15, 0.14, 0.12, 0.13])
     rng = np.random.default_rng(3)

@@ -9,21 +9,25 @@ on a fine grid with zoomed minima). Tests: ``tests/test_geometry_optimize.py`` (
 never worse than a start, determinism for any worker count, files) and ``tests/test_design.py``.
 
 * :mod:`.settings`: :class:`OptimizeSettings` (budgets, requirements);
-* :mod:`.parameters`: the vector <-> gait map of each family (:class:`TwoWaveFamily`,
-  :class:`OffsetFamily`, :class:`CallableFamily`), with names, bounds and the neutral point;
-* :mod:`.problem`: objective, constraints on the phase grid, the fine check;
+* :mod:`.parameters`: the vector <-> gait map of each family (:class:`GaitFamily`,
+  :class:`OffsetFamily`, :class:`CallableFamily`), with names, bounds and the neutral point, and
+  :mod:`.two_wave_family`: :class:`TwoWaveFamily`, the two-wave template's, compiled;
+* :mod:`.problem`: objective, constraints on the phase grid, the fine check, and
+  :mod:`.derivatives`: their gradients, batched across points;
 * :mod:`.local` and :mod:`.search`: the constrained multi-start engine :func:`maximize_turning`
   (Sobol starts, screening runs, full SLSQP runs with the exact gradients of
-  :mod:`omegaturn.quasistatic.gradient`; ``tests/test_gradient.py``, ``tests/test_design_search.py``);
+  :mod:`omegaturn.quasistatic.gradient`; ``tests/test_gradient.py``, ``tests/test_design_search.py``),
+  and :mod:`.lockstep`: the screening runs advanced together, their points evaluated in batches
+  (``tests/test_design_lockstep.py``);
 * :mod:`.height_method`: the paper's iterative height-function method;
 * :mod:`.two_wave`: the two-wave front end :func:`optimize_two_wave`.
 """
 
-from .parameters import (FAMILIES, TWO_WAVE_PARAMS, CallableFamily, GaitFamily, OffsetFamily, TwoWaveFamily,
-                         two_wave_bounds)
+from .parameters import FAMILIES, TWO_WAVE_PARAMS, CallableFamily, GaitFamily, OffsetFamily
 from .search import TurningOptimum, maximize_turning
 from .settings import OptimizeSettings
 from .two_wave import OptimizationResult, optimize_two_wave
+from .two_wave_family import TwoWaveFamily, two_wave_bounds
 
 __all__ = ["OptimizeSettings", "GaitFamily", "TwoWaveFamily", "OffsetFamily", "CallableFamily", "FAMILIES",
            "TWO_WAVE_PARAMS", "two_wave_bounds", "TurningOptimum", "maximize_turning",

@@ -1,9 +1,9 @@
-"""Compiled joint angles of the two-wave family and their derivatives (for :class:`.parameters.TwoWaveFamily`).
+"""Compiled joint angles of the two-wave family and their derivatives (for :class:`.two_wave_family.TwoWaveFamily`).
 
 What its numbers mean: the joint angles ``theta`` (T, N) of eq. (1) with eq. (4) at phases ``tau``,
 their phase rates, and the derivatives of both with respect to the six parameters
 :data:`.parameters.TWO_WAVE_PARAMS` (6, T, N), as written out in
-:meth:`.parameters.TwoWaveFamily.angle_jacobian`. The optimizer asks for them at every point it
+:meth:`.two_wave_family.TwoWaveFamily.angle_jacobian`. The optimizer asks for them at every point it
 evaluates (the constraint phases and the solver's time steps), where numpy's per-call overhead
 over some fifty small arrays cost more than the arithmetic; this kernel does the same
 operations, in the same order, element by element (``fastmath`` off, so no operation is fused or
@@ -20,7 +20,7 @@ import numpy as np
 
 from .._compiled import njit
 
-__all__ = ["two_wave_jacobian"]
+__all__ = ["two_wave_jacobian", "two_wave_jacobians"]
 
 
 @njit
@@ -75,6 +75,37 @@ def _kernel(x, tau, rows, jf, So, Co, theta, dtheta, J, dJ, want_theta, want_J, 
                 dJ[3, r, i] = co * s_o + os_ * c_o
                 dJ[4, r, i] = -Ao * so * s_o + dAm * c_o
                 dJ[5, r, i] = d2Af * Sf + 2.0 * dAf * Cf - Af * Sf
+
+
+@njit
+def _kernel_many(X, tau, rows, jf, So, Co, theta, dtheta, J, dJ, want_theta, want_J, want_rates):
+    """:func:`_kernel` for each point ``X[p]`` at its phases ``tau[rows[p]]`` into the ``p``-th
+    slices (the same numbers)."""
+    for p in range(X.shape[0]):
+        _kernel(X[p], tau, rows[p], jf, So, Co, theta[p], dtheta[p], J[p], dJ[p], want_theta, want_J, want_rates)
+
+
+def two_wave_jacobians(X, tau, jf, So, Co, *, rows=None, theta: bool = True, jacobian: bool = True,
+                       rates: bool = False):
+    """:func:`two_wave_jacobian` of K points ``X`` (K, 6) in one call, at every phase of ``tau`` or
+    at each point's own phases ``tau[rows[p]]`` (``rows`` (K, R)): angles (K, R, N), derivatives
+    (K, 6, R, N), rates and the rates' derivatives, each None unless asked for (each point's
+    numbers those it has alone)."""
+    X = np.ascontiguousarray(X, dtype=np.float64).reshape(-1, 6)
+    tau = np.ascontiguousarray(tau, dtype=np.float64).reshape(-1)
+    K = len(X)
+    rows = (np.tile(np.arange(len(tau)), (K, 1)) if rows is None
+            else np.ascontiguousarray(rows, dtype=np.int64).reshape(K, -1))
+    R, N = rows.shape[1], len(jf)
+    th = np.empty((K, R, N)) if theta else np.empty((K, 0, 0))
+    J = np.empty((K, 6, R, N)) if jacobian else np.empty((K, 0, 0, 0))
+    dth = np.empty((K, R, N)) if rates else np.empty((K, 0, 0))
+    dJ = np.empty((K, 6, R, N)) if rates else np.empty((K, 0, 0, 0))
+    if K:
+        _kernel_many(X, tau, rows, np.ascontiguousarray(jf, dtype=np.float64),
+                     np.ascontiguousarray(So, dtype=np.float64), np.ascontiguousarray(Co, dtype=np.float64),
+                     th, dth, J, dJ, theta, jacobian, rates)
+    return (th if theta else None, J if jacobian else None, dth if rates else None, dJ if rates else None)
 
 
 def two_wave_jacobian(x, tau, jf, So, Co, *, rows=None, theta: bool = True, jacobian: bool = True,

@@ -23,7 +23,7 @@ from scipy.optimize import minimize
 from .._threads import one_blas_thread
 from .problem import FAR_CLEARANCE, Failure, Problem, Tally
 
-__all__ = ["LocalJob", "run_local"]
+__all__ = ["LocalJob", "run_local", "Evaluations", "screen_record"]
 
 
 @dataclass(frozen=True)
@@ -64,75 +64,196 @@ class LocalJob:
     anchor: tuple | None = None
 
 
+class Evaluations:
+    """The objective and constraints one SLSQP solve asks for, each point simulated once: values
+    (``sign * rotation``, constraints on the dense grid plus the extra phases ``tau``) and, when
+    asked, gradients (exact, or central differences of the simulator, one-sided at the bounds).
+    Updates ``best`` (feasible on that grid) and counts simulated gaits in ``tally``.
+
+    :meth:`store` and :meth:`fail` let a caller that evaluated a point elsewhere (in a batch with
+    other runs' points, :mod:`.lockstep`) hand the same numbers in: :meth:`point` then finds them.
+
+    Parameters
+    ----------
+    problem : Problem
+        The design problem.
+    sign : float
+        +1 to turn counter-clockwise, -1 clockwise (the objective is ``sign * rotation``).
+    tau : ndarray, shape (E,)
+        Extra constraint phases (rad) beyond the dense grid.
+    best : dict
+        ``{"x", "f"}``: the best point feasible on the grid so far and its objective, updated.
+    tally : Tally
+        Counter of simulated gaits, updated.
+    """
+
+    def __init__(self, problem: Problem, sign: float, tau, best: dict, tally: Tally):
+        self.problem, self.sign, self.tau, self.best, self.tally = problem, sign, tau, best, tally
+        self.cache: dict[bytes, tuple] = {}
+        self.grads: dict[bytes, tuple] = {}
+        self.later: dict[bytes, tuple] = {}  # exact gradients not yet asked for
+        self.exact = problem.use_exact_gradient
+
+    def store(self, x, rot: float, gradient, c, jacobian) -> None:
+        """Record the exact path's numbers at ``x`` (convergence already checked).
+
+        Parameters
+        ----------
+        x : array_like, shape (D,)
+            The point.
+        rot : float
+            Its rotation per cycle (rad).
+        gradient : callable
+            Returns the rotation's gradient (:meth:`.Problem.rotation_and_gradient_later`).
+        c : ndarray
+            The constraints (:meth:`.Problem.constraints_and_jacobian_later`).
+        jacobian : callable
+            Returns their Jacobian.
+        """
+        key = np.asarray(x, dtype=float).tobytes()
+        f = self.sign * rot
+        self.cache[key], self.later[key] = (f, c), (gradient, jacobian)
+        if c.min() >= 0 and f > self.best["f"]:
+            self.best["x"], self.best["f"] = np.array(x, dtype=float), f
+
+    def fail(self, x, error: Failure) -> None:
+        """Record that ``x`` could not be evaluated: :meth:`point` raises ``error`` there.
+
+        Parameters
+        ----------
+        x : array_like, shape (D,)
+            The point.
+        error : Failure
+            What evaluating it raised.
+        """
+        self.cache[np.asarray(x, dtype=float).tobytes()] = error
+
+    def has(self, x) -> bool:
+        """Whether ``x`` was evaluated (or failed).
+
+        Parameters
+        ----------
+        x : array_like, shape (D,)
+            The point.
+        """
+        return np.asarray(x, dtype=float).tobytes() in self.cache
+
+    def point(self, x):
+        """(``sign * rotation``, constraints) at ``x``; raises Failure on non-convergence.
+
+        Parameters
+        ----------
+        x : array_like, shape (D,)
+            The point.
+        """
+        key = np.asarray(x, dtype=float).tobytes()
+        if key not in self.cache and self.exact:  # one solve; its exact gradients when SLSQP asks
+            problem = self.problem
+            try:
+                rot, ok, g = problem.rotation_and_gradient_later(x, self.tally)
+                if not ok:
+                    raise Failure(f"force balance did not converge at a candidate (x = {np.round(x, 4).tolist()})")
+            except Failure as e:
+                self.fail(x, e)
+                raise
+            self.store(x, rot, g, *problem.constraints_and_jacobian_later(x, self.tau, far=FAR_CLEARANCE))
+        if key not in self.cache:
+            problem = self.problem
+            gs = problem.gaits([x])
+            c = problem.constraints(gs, self.tau)[0]
+            rot, ok = problem.rotation(gs, self.tally)
+            if not ok[0]:
+                raise Failure(f"force balance did not converge at a candidate (x = {np.round(x, 4).tolist()})")
+            f = self.sign * float(rot[0])
+            self.cache[key] = (f, c)
+            if c.min() >= 0 and f > self.best["f"]:
+                self.best["x"], self.best["f"] = np.array(x, dtype=float), f
+        value = self.cache[key]
+        if isinstance(value, Failure):
+            raise value
+        return value
+
+    def gradient_later(self, x):
+        """The (gradient, Jacobian) callables stored for ``x`` whose gradient was not asked for
+        yet, or None.
+
+        Parameters
+        ----------
+        x : array_like, shape (D,)
+            The point.
+        """
+        return self.later.get(np.asarray(x, dtype=float).tobytes())
+
+    def store_gradient(self, x, gradient, jacobian) -> None:
+        """Record the exact gradient and the constraints' Jacobian at a point :meth:`store`
+        recorded, computed elsewhere (the numbers its callables return).
+
+        Parameters
+        ----------
+        x : array_like, shape (D,)
+            The point.
+        gradient : ndarray, shape (D,)
+            The rotation's gradient (rad per unit parameter), without the sign.
+        jacobian : ndarray, shape (M, D)
+            The constraints' Jacobian.
+        """
+        key = np.asarray(x, dtype=float).tobytes()
+        self.later.pop(key)
+        self.grads[key] = (self.sign * gradient, jacobian)
+
+    def stencil(self, x):
+        """(d(``sign * rotation``)/dx, constraints' Jacobian) at ``x``.
+
+        Parameters
+        ----------
+        x : array_like, shape (D,)
+            The point.
+        """
+        key = np.asarray(x, dtype=float).tobytes()
+        if self.exact:
+            self.point(x)
+            if key not in self.grads:
+                g, J = self.later.pop(key)
+                self.grads[key] = (self.sign * g(), J())
+        if key not in self.grads:
+            self.grads[key] = self._differences(np.asarray(x, dtype=float))
+        return self.grads[key]
+
+    def _differences(self, x):
+        problem, s = self.problem, self.problem.optimizer
+        D = len(x)
+        lo, hi = problem.bounds[:, 0], problem.bounds[:, 1]
+        E = np.eye(D) * s.fd_step
+        Xp = np.minimum(x + E, hi)  # central differences, one-sided at the bounds
+        Xm = np.maximum(x - E, lo)
+        span = np.diag(Xp - Xm).copy()
+        span[span == 0] = 1.0
+        gs = problem.gaits(np.concatenate([Xp, Xm]))
+        C = problem.constraints(gs, self.tau)
+        rot, ok = problem.rotation(gs, self.tally)
+        if not ok.all():
+            raise Failure("force balance did not converge in a finite-difference stencil")
+        g = self.sign * (rot[:D] - rot[D:]) / span
+        J = ((C[:D] - C[D:]) / span[:, None]).T  # (2T, D)
+        return g, J
+
+
 def _slsqp(problem: Problem, x0, sign: float, tau, best: dict, trace: list, tally: Tally, max_iter: int):
     """One SLSQP solve with the constraints on the dense grid plus the extra phases ``tau``;
     updates ``best`` (feasible there) and ``trace``. Returns scipy's result. Raises Failure on
     non-convergence."""
-    s = problem.optimizer
-    D = len(x0)
     bounds = problem.bounds
-    lo, hi = bounds[:, 0], bounds[:, 1]
-    cache: dict[bytes, tuple] = {}
-    grads: dict[bytes, tuple] = {}
-    later: dict[bytes, tuple] = {}  # exact gradients not yet asked for
-    exact = problem.use_exact_gradient
-
-    def point(x):
-        key = np.asarray(x, dtype=float).tobytes()
-        if key not in cache and exact:  # one solve; its exact gradients when SLSQP asks (not in line searches)
-            rot, ok, g = problem.rotation_and_gradient_later(x, tally)
-            if not ok:
-                raise Failure(f"force balance did not converge at a candidate (x = {np.round(x, 4).tolist()})")
-            c, J = problem.constraints_and_jacobian_later(x, tau, far=FAR_CLEARANCE)
-            f = sign * rot
-            cache[key], later[key] = (f, c), (g, J)
-            if c.min() >= 0 and f > best["f"]:
-                best["x"], best["f"] = np.array(x, dtype=float), f
-        if key not in cache:
-            gs = problem.gaits([x])
-            c = problem.constraints(gs, tau)[0]
-            rot, ok = problem.rotation(gs, tally)
-            if not ok[0]:
-                raise Failure(f"force balance did not converge at a candidate (x = {np.round(x, 4).tolist()})")
-            f = sign * float(rot[0])
-            cache[key] = (f, c)
-            if c.min() >= 0 and f > best["f"]:
-                best["x"], best["f"] = np.array(x, dtype=float), f
-        return cache[key]
-
-    def stencil(x):
-        key = np.asarray(x, dtype=float).tobytes()
-        if exact:
-            point(x)
-            if key not in grads:
-                g, J = later.pop(key)
-                grads[key] = (sign * g(), J())
-        if key not in grads:
-            x = np.asarray(x, dtype=float)
-            E = np.eye(D) * s.fd_step
-            Xp = np.minimum(x + E, hi)  # central differences, one-sided at the bounds
-            Xm = np.maximum(x - E, lo)
-            span = np.diag(Xp - Xm).copy()
-            span[span == 0] = 1.0
-            gs = problem.gaits(np.concatenate([Xp, Xm]))
-            C = problem.constraints(gs, tau)
-            rot, ok = problem.rotation(gs, tally)
-            if not ok.all():
-                raise Failure("force balance did not converge in a finite-difference stencil")
-            g = sign * (rot[:D] - rot[D:]) / span
-            J = ((C[:D] - C[D:]) / span[:, None]).T  # (2T, D)
-            grads[key] = (g, J)
-        return grads[key]
+    ev = Evaluations(problem, sign, tau, best, tally)
 
     def callback(xk):
-        trace.append(float(np.degrees(point(xk)[0])))
+        trace.append(float(np.degrees(ev.point(xk)[0])))
 
-    point(x0)
-    return minimize(lambda x: -point(x)[0], np.clip(np.asarray(x0, dtype=float), lo, hi),
-                    jac=lambda x: -stencil(x)[0], method="SLSQP", bounds=bounds,
-                    constraints=[{"type": "ineq", "fun": lambda x: point(x)[1],
-                                  "jac": lambda x: stencil(x)[1]}],
-                    callback=callback, options={"maxiter": max_iter, "ftol": s.ftol})
+    ev.point(x0)
+    return minimize(lambda x: -ev.point(x)[0], np.clip(np.asarray(x0, dtype=float), bounds[:, 0], bounds[:, 1]),
+                    jac=lambda x: -ev.stencil(x)[0], method="SLSQP", bounds=bounds,
+                    constraints=[{"type": "ineq", "fun": lambda x: ev.point(x)[1],
+                                  "jac": lambda x: ev.stencil(x)[1]}],
+                    callback=callback, options={"maxiter": max_iter, "ftol": problem.optimizer.ftol})
 
 
 def _repair(problem: Problem, best_x, x0, msg: str):
@@ -149,6 +270,39 @@ def _repair(problem: Problem, best_x, x0, msg: str):
             msg = f"{msg}; amplitudes shrunk to {lam:.5f} to pass the fine check"
             lam = 1.0 if lam > 0.999 else lam
     return x_end, lam, msg
+
+
+def screen_record(x0, sign: float, best: dict, tally: Tally, trace: list, message: str, iterations: int,
+                  success: bool, seconds: float) -> dict:
+    """The record of a screening run: its best point feasible on the constraint grid (unverified)
+    and its value, with what the solve said.
+
+    Parameters
+    ----------
+    x0 : ndarray, shape (D,)
+        The start.
+    sign : float
+        +1 counter-clockwise, -1 clockwise.
+    best : dict
+        ``{"x", "f"}`` of the run's :class:`Evaluations`.
+    tally : Tally
+        Its simulated gaits.
+    trace : list of float
+        ``sign * rotation`` (deg) after each iteration.
+    message : str
+        SLSQP's message or the failure's.
+    iterations : int
+        SLSQP iterations.
+    success : bool
+        SLSQP's verdict.
+    seconds : float
+        The run's time.
+    """
+    f = best["f"]
+    return {"x0": x0.tolist(), "x": np.asarray(best["x"]).tolist(), "sign": sign, "success": success,
+            "message": message, "iterations": iterations,
+            "screen_deg": float(np.degrees(f)) if np.isfinite(f) else None,
+            "trace_deg": [sign * t for t in trace], "n_evaluations": tally.n, "time_s": seconds}
 
 
 def run_local(job: LocalJob) -> dict:
@@ -185,11 +339,7 @@ def _run_local(job: LocalJob) -> dict:
             msg, nit, success = str(res.message), int(res.nit), bool(res.success)
         except Failure as e:
             msg = str(e)
-        f = best["f"]
-        return {"x0": x0.tolist(), "x": np.asarray(best["x"]).tolist(), "sign": sign, "success": success,
-                "message": msg, "iterations": nit, "screen_deg": float(np.degrees(f)) if np.isfinite(f) else None,
-                "trace_deg": [sign * t for t in trace],
-                "n_evaluations": tally.n, "time_s": time.perf_counter() - t0}
+        return screen_record(x0, sign, best, tally, trace, msg, nit, success, time.perf_counter() - t0)
     try:
         x = x0
         for _ in range(job.exchanges + 1):

@@ -27,14 +27,14 @@ from ..gaits.base import phase_grid
 from ..geometry.feasibility import clearance, gait_margins, phase_margins, window_clearance, zoom_minima
 from ..media import ForceLaw
 from ..quasistatic import SolverSettings, rotation_per_cycle
-from ..quasistatic.gradient import (has_exact_gradient, has_implicit_gradient, implicit_rotation_and_gradient_later,
-                                    rotation_and_gradient_later)
+from ..quasistatic.gradient import (SolvedCycles, has_exact_gradient, has_implicit_gradient,
+                                    implicit_rotation_and_gradient_later)
 from ..robot import Robot, joint_limit_margin
-from ._clearance_grad import clearance_and_gradient
+from .derivatives import ExactGradient, _Bound, _ConstraintJacobian, clearance_gradient
 from .parameters import GaitFamily
 from .settings import OptimizeSettings
 
-__all__ = ["Problem", "Tally", "Failure", "SAFETY_RAD", "SAFETY_M", "OVERSAMPLE"]
+__all__ = ["Problem", "Tally", "Failure", "SAFETY_RAD", "SAFETY_M", "OVERSAMPLE", "clearance_gradient"]
 
 #: Safety margins added to the requirements while searching on the phase grid, so that the optimum
 #: also passes the fine check between grid phases (0.006 deg and 0.1 mm).
@@ -42,32 +42,9 @@ SAFETY_RAD = 1e-4
 SAFETY_M = 1e-4
 #: Dense constraint phases per constraint window (see :meth:`Problem.constraints`).
 OVERSAMPLE = 4
-#: Step (rad) of the central differences of the clearance in joint space (geometry only).
-CLEARANCE_FD_STEP = 1e-7
 #: Clearance constraints above this (link lengths, 7 cm for the default robot) get no gradient in
 #: the local runs (see :meth:`Problem.constraints_and_jacobian`).
 FAR_CLEARANCE = 0.5
-
-
-def clearance_gradient(th, robot: Robot) -> np.ndarray:
-    """d clearance / d theta (M, N) of shapes ``th`` (M, N): exact (:mod:`._clearance_grad`), central
-    differences (step ``CLEARANCE_FD_STEP``) where the closest pair penetrates.
-
-    Parameters
-    ----------
-    th : ndarray, shape (M, N)
-        Joint angles (rad).
-    robot : Robot
-        The robot (link lengths and widths).
-    """
-    _, dc, pen = clearance_and_gradient(th, robot.lengths, robot.widths)
-    if pen.any():
-        N, h = th.shape[-1], CLEARANCE_FD_STEP
-        E = np.eye(N) * h
-        t = th[pen]
-        cs = clearance(np.concatenate([t[:, None, :] + E, t[:, None, :] - E], 1), robot)
-        dc[pen] = (cs[:, :N] - cs[:, N:]) / (2 * h)
-    return dc
 
 
 @functools.lru_cache(maxsize=16)
@@ -76,14 +53,6 @@ def _grid(n: int, midpoints: bool) -> np.ndarray:
     g = phase_grid(n, midpoints=midpoints)
     g.setflags(write=False)
     return g
-
-
-def _binding_joint(theta, robot: Robot) -> np.ndarray:
-    """Index of the joint that sets the joint-limit margin at each instant (..., N) -> (...,):
-    the extreme joint for a uniform robot, the one of smallest ``theta_max_i - |theta_i|`` else."""
-    if robot.joint_limits is None:
-        return np.abs(theta).argmax(-1)
-    return (robot.limits - np.abs(theta)).argmin(-1)
 
 
 class Failure(RuntimeError):
@@ -176,6 +145,29 @@ class Problem:
                                (parts[1] - s.min_clearance_m - SAFETY_M) * (1.0 / self.robot.link_length_m)],
                               axis=-1)
 
+    def feasible(self, gaits) -> np.ndarray:
+        """Whether each gait passes the search's constraints on the dense grid: the booleans
+        ``constraints(gaits).min(axis=-1) >= 0`` (K,), with the clearance (the costly half)
+        computed only for the gaits whose joint-limit margins pass.
+
+        Parameters
+        ----------
+        gaits : sequence of Gait
+            K gaits of the problem's family.
+        """
+        if not len(gaits):
+            return np.zeros(0, dtype=bool)
+        tau_c, s = self.tau_c, self.optimizer
+        theta = self.family.angles(gaits, tau_c)
+        K, Td, W = len(gaits), len(tau_c), self.windows
+        jm = joint_limit_margin(theta, self.robot).reshape(K, W, Td // W).min(axis=-1)
+        ok = (jm - s.min_joint_margin - SAFETY_RAD).min(axis=-1, initial=np.inf) >= 0
+        idx = np.flatnonzero(ok)
+        if len(idx):
+            cw = window_clearance(theta[idx].reshape(len(idx) * Td, -1), self.robot, Td // W)[0].reshape(len(idx), W)
+            ok[idx] = ((cw - s.min_clearance_m - SAFETY_M) * (1.0 / self.robot.link_length_m)).min(axis=-1) >= 0
+        return ok
+
     def constraints_and_jacobian(self, x, extra=None, *, far: float | None = None
                                  ) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`constraints` of ``x`` (one point) and their Jacobian (2 (W + E), D).
@@ -218,35 +210,39 @@ class Problem:
         far : float or None
             Clearance (link lengths) above which a row's gradient is set to zero.
         """
-        x = np.asarray(x, dtype=float)
+        return self.constraints_and_jacobians_later([x], extra, far=far)[0]
+
+    def constraints_and_jacobians_later(self, X, extra=None, *, far: float | None = None) -> list:
+        """:meth:`constraints_and_jacobian_later` of K points, their clearances in one compiled
+        call: for each point (constraints, Jacobian callable), the same numbers as one by one.
+
+        Parameters
+        ----------
+        X : sequence of array_like
+            K parameter vectors, each of shape (D,).
+        extra : array_like or None
+            E extra phases (rad), as in :meth:`constraints`, the same for every point.
+        far : float or None
+            Clearance (link lengths) above which a row's gradient is set to zero.
+        """
+        X = [np.asarray(x, dtype=float) for x in X]
         extra = np.zeros(0) if extra is None else np.asarray(extra, dtype=float)
         tau_c = self.tau_c
-        Td, W = len(tau_c), self.windows
+        Td, W, K = len(tau_c), self.windows, len(X)
         tau = np.concatenate([tau_c, extra])
-        theta = self.family.shape_angles(x, tau)
+        theta = self.family.shape_angles_batch(X, tau)  # (K, Td + E, N)
         jm = joint_limit_margin(theta, self.robot)
         rest = Td + np.arange(len(extra))  # the extra phases, each its own constraint
-        kj = np.concatenate([jm[:Td].reshape(W, Td // W).argmin(-1) + np.arange(W) * (Td // W), rest])
-        cw, kw = window_clearance(theta[:Td], self.robot, Td // W)  # window minima and where
-        kc = np.concatenate([kw, rest])
-        cl = np.concatenate([cw, clearance(theta[Td:], self.robot)])
+        cw, kw = window_clearance(theta[:, :Td].reshape(K * Td, -1), self.robot, Td // W)  # window minima, where
+        ce = clearance(theta[:, Td:], self.robot)
         s = self.optimizer
-        cc = (cl - s.min_clearance_m - SAFETY_M) / self.robot.link_length_m
-
-        def jacobian():
-            # At the phases that set the constraints only (the same numbers as the Jacobian's rows
-            # at every phase: elementwise in the phase).
-            J = self.family.jacobian_at(x, tau, np.concatenate([kj, kc]))
-            Jj, Jc = J[:, :len(kj)], J[:, len(kj):]
-            i = _binding_joint(theta[kj], self.robot)
-            gj = -np.sign(theta[kj, i])[:, None] * Jj[:, np.arange(len(kj)), i].T  # (W+E, D)
-            near = np.ones(len(kc), dtype=bool) if far is None else cc <= far
-            dc = clearance_gradient(theta[kc[near]], self.robot)  # (M, N)
-            gc = np.zeros((len(kc), J.shape[0]))
-            gc[near] = np.einsum("mn,dmn->md", dc, Jc[:, near, :])
-            return np.concatenate([gj, gc / self.robot.link_length_m])
-
-        return np.concatenate([jm[kj] - s.min_joint_margin - SAFETY_RAD, cc]), jacobian
+        E = np.broadcast_to(rest, (K, len(rest)))
+        kj = np.concatenate([jm[:, :Td].reshape(K, W, Td // W).argmin(-1) + np.arange(W) * (Td // W), E], axis=1)
+        kc = np.concatenate([kw.reshape(K, W) - (np.arange(K) * Td)[:, None], E], axis=1)
+        cc = (np.concatenate([cw.reshape(K, W), ce.reshape(K, -1)], axis=1) - s.min_clearance_m - SAFETY_M
+              ) / self.robot.link_length_m
+        c = np.concatenate([np.take_along_axis(jm, kj, 1) - s.min_joint_margin - SAFETY_RAD, cc], axis=1)
+        return [(c[k], _ConstraintJacobian(self, X[k], tau, theta[k], kj[k], kc[k], cc[k], far)) for k in range(K)]
 
     @property
     def exact_gradient(self) -> bool:
@@ -308,18 +304,49 @@ class Problem:
         tally : Tally
             Counter of simulated gaits, updated in place.
         """
-        tally.n += 1
-        x = np.asarray(x, dtype=float)
-        try:
-            self.family.check(x)  # validate the candidate
-        except InputError as e:
-            raise Failure(f"a candidate is not a valid gait: {e}") from None
-        th, dth, J, dJ = self.family.angle_jacobian(x, _grid(self.solver.n_steps, True))
+        out = self.rotations_and_gradients_later([x], [tally])[0]
+        if isinstance(out, Failure):
+            raise out
+        return out
+
+    def rotations_and_gradients_later(self, X, tallies) -> list:
+        """:meth:`rotation_and_gradient_later` of K points, each counted in its own tally: for each
+        (rotation, convergence, gradient callable), or the :class:`Failure` it raised. The exact
+        path solves the gaits in one call of the compiled kernel (each gait on its own: the same
+        numbers as one by one), and its gradient callables are :class:`ExactGradient`, which
+        :func:`~omegaturn.quasistatic.gradient.cycle_gradients` can also take together.
+
+        Parameters
+        ----------
+        X : sequence of array_like
+            K parameter vectors, each of shape (D,).
+        tallies : sequence of Tally
+            One counter per point, updated in place.
+        """
+        out, todo = [], []
+        for x, tally in zip(X, tallies):
+            tally.n += 1
+            x = np.asarray(x, dtype=float)
+            try:
+                self.family.check(x)  # validate the candidate
+            except InputError as e:
+                out.append(Failure(f"a candidate is not a valid gait: {e}"))
+                continue
+            todo.append(len(out))
+            out.append(x)
+        if not todo:
+            return out
+        th, dth, J, dJ = self.family.angle_jacobian_batch([out[i] for i in todo], _grid(self.solver.n_steps, True))
         if self.gradient_path == "implicit":
-            rot, ok, gradient = implicit_rotation_and_gradient_later(th, dth, self.robot, self.medium, self.solver)
+            for k, i in enumerate(todo):
+                rot, ok, gradient = implicit_rotation_and_gradient_later(th[k], dth[k], self.robot, self.medium,
+                                                                         self.solver)
+                out[i] = (rot, ok, _Bound(gradient, J[k], dJ[k]))
         else:
-            rot, ok, gradient = rotation_and_gradient_later(th, dth, self.robot, self.solver)
-        return rot, ok, lambda: gradient(J, dJ)
+            cycles = SolvedCycles(th, dth, self.robot, self.solver)
+            for k, i in enumerate(todo):
+                out[i] = (float(cycles.rotation[k]), bool(cycles.converged[k]), ExactGradient(cycles, k, J[k], dJ[k]))
+        return out
 
     def rotation(self, gaits, tally: Tally) -> tuple[np.ndarray, np.ndarray]:
         """Rotation per cycle (K,) rad and convergence flags (K,) of ``gaits``; counted in ``tally``.
@@ -366,25 +393,17 @@ class Problem:
         lam = np.concatenate([[1.0], np.linspace(0.95, 0.05, 19)])
         out = X.copy()
         ok = np.zeros(len(X), dtype=bool)
-        if not verify and len(X):  # the points themselves in one batch, then the shrunk ones
-            ok = self.constraints(self.gaits(X)).min(axis=-1) >= 0
-            self._shrink_batched(X, lam, out, ok)
+        if not verify:  # the points themselves in one batch, then the shrunk ones
+            if len(X):
+                ok = self.feasible(self.gaits(X))
+                self._shrink_batched(X, lam, out, ok)
             return out, ok
         for i, x in enumerate(X):
-            if ok[i]:
-                continue
             z = self.family.neutral(x)
-            cands = [x] if z is None else [z + l * (x - z) for l in lam]
-            if verify:
-                for c in cands:
-                    if self.verify(c)[0]:
-                        out[i], ok[i] = c, True
-                        break
-                continue
-            C = self.constraints(self.gaits(cands)).min(axis=-1)
-            j = np.flatnonzero(C >= 0)
-            if len(j):
-                out[i], ok[i] = cands[j[0]], True
+            for c in [x] if z is None else [z + l * (x - z) for l in lam]:
+                if self.verify(c)[0]:
+                    out[i], ok[i] = c, True
+                    break
         return out, ok
 
     def _shrink_batched(self, X, lam, out, ok, chunk: int = 4):
@@ -397,7 +416,7 @@ class Problem:
                 break
             ls = lam[a:a + chunk]
             cands = [z + l * (X[i] - z) for i, z in todo for l in ls]
-            C = self.constraints(self.gaits(cands)).min(axis=-1).reshape(len(todo), len(ls)) >= 0
+            C = self.feasible(self.gaits(cands)).reshape(len(todo), len(ls))
             left = []
             for (i, z), row in zip(todo, C):
                 j = np.flatnonzero(row)

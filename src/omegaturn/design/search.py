@@ -32,6 +32,7 @@ from ..gaits.base import Gait
 from ..media import Coulomb, ForceLaw
 from ..quasistatic import SolverSettings
 from ..robot import Robot
+from . import lockstep
 from .local import LocalJob, run_local
 from .parameters import CallableFamily, GaitFamily
 from .problem import Problem, Tally
@@ -264,7 +265,14 @@ def _screen(problem: Problem, X, rot, order) -> list:
         optimizer=dataclasses.replace(s, phase_samples=max(8, s.phase_samples // 2)))
     jobs = [LocalJob(coarse, tuple(map(float, X[i])), 1.0 if rot[i] >= 0 else -1.0,
                      max_iter=s.screen_iter, screen=True) for i in idx]
-    recs = run_jobs(run_local, jobs, workers=_workers(problem))
+    workers = _workers(problem)
+    if lockstep.available(coarse):  # the runs advanced together, their points evaluated in batches
+        size = -(-len(jobs) // workers)
+        parts = run_jobs(lockstep.run_screens, [jobs[b:b + size] for b in range(0, len(jobs), size)],
+                         workers=workers)
+        recs = [r for part in parts for r in part]
+    else:
+        recs = run_jobs(run_local, jobs, workers=workers)
     for r, i in zip(recs, idx):
         r["start"] = i
     return recs

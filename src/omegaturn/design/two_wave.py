@@ -4,7 +4,7 @@ Two methods, one contract:
 
 ``method="direct"`` (default)
     :func:`.search.maximize_turning` over the six parameters (a_f, gamma, phi_f, A_o, phi_o, psi)
-    of :class:`.parameters.TwoWaveFamily`: multi-start SLSQP on the integrated rotation, with the
+    of :class:`.two_wave_family.TwoWaveFamily`: multi-start SLSQP on the integrated rotation, with the
     constraints at every phase (:mod:`.problem`, :mod:`.local`).
 ``method="height"``
     The paper's iterative height-function method (:mod:`.height_method`).
@@ -35,7 +35,7 @@ from ..media import Coulomb, ForceLaw
 from ..quasistatic import SolverSettings, rotation_per_cycle
 from ..robot import Robot
 from .height_method import height_method
-from .parameters import TwoWaveFamily
+from .two_wave_family import TwoWaveFamily
 from .problem import Problem
 from .search import TurningOptimum, maximize_turning, resolve_optimizer
 from .settings import OptimizeSettings

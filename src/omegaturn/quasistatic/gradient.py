@@ -62,6 +62,7 @@ from .scaling import power_of_two_inverse
 from .settings import GRAVITY, SolverSettings
 
 __all__ = ["rotation_gradient", "rotation_and_gradient_later", "has_exact_gradient", "COMPLEX_STEP",
+           "SolvedCycles", "cycle_gradients",
            "implicit_rotation_and_gradient_later", "has_implicit_gradient", "IMPLICIT_FD_STEP"]
 
 #: Complex step (relative to order-one inputs): far below any truncation, far above underflow.
@@ -129,36 +130,81 @@ def rotation_and_gradient_later(theta, dtheta, robot: Robot, solver: SolverSetti
     ``dtheta_jac`` (P, T, N) to the derivatives (P,) (the same numbers as :func:`rotation_gradient`;
     a line search's points never need them).
     """
+    cycles = SolvedCycles(np.asarray(theta, dtype=float)[None], np.asarray(dtheta, dtype=float)[None],
+                          robot, solver)
+    return (float(cycles.rotation[0]), bool(cycles.converged[0]),
+            lambda theta_jac, dtheta_jac: cycle_gradients([(cycles, 0, theta_jac, dtheta_jac)])[0])
+
+
+class SolvedCycles:
+    """K gaits' cycles solved in one call of the compiled link kernel (isotropic Coulomb, the exact
+    path), kept for their gradients (:func:`cycle_gradients`). Each gait is solved on its own
+    (the kernel restarts its warm start at every gait), so its numbers do not depend on the others.
+
+    Parameters
+    ----------
+    theta, dtheta : (K, T, N) joint angles (rad) and phase rates at the ``T = solver.n_steps``
+        step midpoints.
+    robot : Robot
+    solver : SolverSettings
+        Must admit the exact path (:func:`has_exact_gradient`).
+
+    Attributes
+    ----------
+    rotation : (K,) rotation per cycle (rad); converged : (K,) bool (every step's relative
+    residual <= ``solver.tol``).
+    """
+
+    def __init__(self, theta, dtheta, robot: Robot, solver: SolverSettings):
+        from . import _coulomb_links
+        from .simulation import POLISH_FAST_PATH  # the same as rotation_per_cycle's
+        self.theta, self.dtheta, self.solver = theta, dtheta, solver
+        fl = power_of_two_inverse(robot.body_length_m)  # the kernel's dimensionless problem
+        fw = power_of_two_inverse(robot.masses.sum() * GRAVITY)
+        self.L = robot.link_length_m * fl
+        self.masses = robot.masses * fw
+        self.elements = _coulomb_links.link_elements(theta, dtheta, link_length=self.L, masses=self.masses,
+                                                     gravity=GRAVITY)
+        self.xi, res = _coulomb_links.solve_links(*self.elements, link_length=self.L, stages=solver.eps_stages,
+                                                  tol=solver.tol, max_iter=solver.max_iter, polish=POLISH_FAST_PATH)
+        h = 2 * np.pi / theta.shape[-2]
+        self.rotation = np.array([float(self.xi[k, :, 2].sum() * h) for k in range(len(theta))])
+        self.converged = np.array([bool(np.all(r <= solver.tol)) for r in res])
+
+
+def cycle_gradients(items) -> list:
+    """Exact gradients of several solved cycles in one pass of the compiled kernels.
+
+    Parameters
+    ----------
+    items : sequence of (SolvedCycles, k, theta_jac, dtheta_jac)
+        Gait ``k`` of a :class:`SolvedCycles` and its angles' and rates' derivatives (P, T, N)
+        with respect to P parameters; every item of one robot, solver, T and P.
+
+    Returns
+    -------
+    list of (P,) arrays: d rotation / d p (rad per unit parameter), the same numbers for each item
+    as when it is alone (every step is differentiated on its own; each gait's sum is taken alone).
+    """
     from . import _coulomb_links
-    from .simulation import POLISH_FAST_PATH  # the same as rotation_per_cycle's
-    theta = np.asarray(theta, dtype=float)
-    dtheta = np.asarray(dtheta, dtype=float)
-    T = theta.shape[0]
-    fl = power_of_two_inverse(robot.body_length_m)  # the kernel's dimensionless problem
-    fw = power_of_two_inverse(robot.masses.sum() * GRAVITY)
-    L = robot.link_length_m * fl
-    masses = robot.masses * fw
-    elements = _coulomb_links.link_elements(theta, dtheta, link_length=L, masses=masses, gravity=GRAVITY)
-    xi, res = _coulomb_links.solve_links(*elements, link_length=L, stages=solver.eps_stages, tol=solver.tol,
-                                         max_iter=solver.max_iter, polish=POLISH_FAST_PATH)
+    from ._coulomb_links_grad import direction_derivatives
+    first = items[0][0]
+    T = first.theta.shape[-2]
+    cat = lambda get: np.concatenate([get(c)[k] for c, k, _, _ in items])  # noqa: E731 - (K T, ...)
+    theta, dtheta, xi = cat(lambda c: c.theta), cat(lambda c: c.dtheta), cat(lambda c: c.xi)
+    elements = [np.concatenate([c.elements[j][k] for c, k, _, _ in items]) for j in range(5)]
+    jac = [np.concatenate([np.asarray(it[j], dtype=float) for it in items], axis=1) for j in (2, 3)]
+    eps_rel = first.solver.eps_stages[-1]
+    dg, _ = direction_derivatives(theta, dtheta, *jac, link_length=first.L, masses=first.masses,
+                                  gravity=GRAVITY, xi=xi, eps_rel=eps_rel, step=COMPLEX_STEP)  # (P, K T, 3)
+    H = _coulomb_links.hessians(*elements, xi, link_length=first.L, eps_rel=eps_rel)  # d g / d xi, closed form
+    still = np.all(xi == 0.0, -1)  # the kernel's steps without shape change: xi = 0, no derivative
+    H[still] = np.eye(3)
+    lam = np.linalg.solve(H, np.broadcast_to(np.array([0.0, 0.0, 1.0]), (len(xi), 3))[..., None])[..., 0]
+    dg[:, still] = 0.0
     h = 2 * np.pi / T
-    rot = float(xi[:, 2].sum() * h)
-    converged = bool(np.all(res <= solver.tol))
-
-    def gradient(theta_jac, dtheta_jac):
-        from ._coulomb_links_grad import direction_derivatives
-        dg, _ = direction_derivatives(theta, dtheta, theta_jac, dtheta_jac, link_length=L, masses=masses,
-                                      gravity=GRAVITY, xi=xi, eps_rel=solver.eps_stages[-1],
-                                      step=COMPLEX_STEP)  # (P, T, 3)
-        H = _coulomb_links.hessians(*elements, xi, link_length=L,
-                                    eps_rel=solver.eps_stages[-1])  # (T, 3, 3): d g / d xi, closed form
-        still = np.all(xi == 0.0, -1)  # the kernel's steps without shape change: xi = 0, no derivative
-        H[still] = np.eye(3)
-        lam = np.linalg.solve(H, np.broadcast_to(np.array([0.0, 0.0, 1.0]), (T, 3))[..., None])[..., 0]
-        dg[:, still] = 0.0
-        return -h * np.einsum("ptk,tk->p", dg, lam)
-
-    return rot, converged, gradient
+    return [-h * np.einsum("ptk,tk->p", np.ascontiguousarray(dg[:, i * T:(i + 1) * T]), lam[i * T:(i + 1) * T])
+            for i in range(len(items))]
 
 
 #: Step of the central differences of the body's elements (positions, shape velocities, tangents)

@@ -1,0 +1,136 @@
+"""Derivatives of the design problem, computed when asked for and batched across points.
+
+The objective's exact gradient (:class:`ExactGradient`, the implicit-function gradient of
+:func:`omegaturn.quasistatic.gradient.cycle_gradients` for isotropic Coulomb friction) and the
+constraints' Jacobian (:class:`_ConstraintJacobian`: the joint-limit margin through the family's
+angle Jacobian, the clearance by the chain rule through :func:`clearance_gradient`) of one point
+each; :func:`constraint_jacobians` and ``cycle_gradients`` take several points' at once (one
+compiled call for the batch, shape by shape, so each point's numbers are those it has alone), which
+is what the lockstep screens (:mod:`.lockstep`) use.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..geometry.feasibility import clearance
+from ..quasistatic.gradient import cycle_gradients
+from ..robot import Robot
+from ._clearance_grad import clearance_and_gradient
+
+__all__ = ["ExactGradient", "clearance_gradient", "constraint_jacobians", "CLEARANCE_FD_STEP"]
+
+#: Step (rad) of the central differences of the clearance in joint space (geometry only).
+CLEARANCE_FD_STEP = 1e-7
+def clearance_gradient(th, robot: Robot) -> np.ndarray:
+    """d clearance / d theta (M, N) of shapes ``th`` (M, N): exact (:mod:`._clearance_grad`), central
+    differences (step ``CLEARANCE_FD_STEP``) where the closest pair penetrates.
+
+    Parameters
+    ----------
+    th : ndarray, shape (M, N)
+        Joint angles (rad).
+    robot : Robot
+        The robot (link lengths and widths).
+    """
+    _, dc, pen = clearance_and_gradient(th, robot.lengths, robot.widths)
+    if pen.any():
+        N, h = th.shape[-1], CLEARANCE_FD_STEP
+        E = np.eye(N) * h
+        t = th[pen]
+        cs = clearance(np.concatenate([t[:, None, :] + E, t[:, None, :] - E], 1), robot)
+        dc[pen] = (cs[:, :N] - cs[:, N:]) / (2 * h)
+    return dc
+
+
+def _binding_joint(theta, robot: Robot) -> np.ndarray:
+    """Index of the joint that sets the joint-limit margin at each instant (..., N) -> (...,):
+    the extreme joint for a uniform robot, the one of smallest ``theta_max_i - |theta_i|`` else."""
+    if robot.joint_limits is None:
+        return np.abs(theta).argmax(-1)
+    return (robot.limits - np.abs(theta)).argmin(-1)
+
+
+class ExactGradient:
+    """The exact-path gradient of one solved gait, computed when called (``item``: the tuple
+    :func:`~omegaturn.quasistatic.gradient.cycle_gradients` takes).
+
+    Parameters
+    ----------
+    cycles : SolvedCycles
+        The solved batch (:class:`~omegaturn.quasistatic.gradient.SolvedCycles`).
+    k : int
+        The gait's index in it.
+    theta_jac, dtheta_jac : ndarray, shape (P, T, N)
+        Its angles' and rates' derivatives with respect to the P parameters.
+    """
+
+    __slots__ = ("item",)
+
+    def __init__(self, cycles, k, theta_jac, dtheta_jac):
+        self.item = (cycles, k, theta_jac, dtheta_jac)
+
+    def __call__(self) -> np.ndarray:
+        return cycle_gradients([self.item])[0]
+
+
+class _Bound:
+    """``gradient(theta_jac, dtheta_jac)`` when called."""
+
+    __slots__ = ("gradient", "args")
+
+    def __init__(self, gradient, *args):
+        self.gradient, self.args = gradient, args
+
+    def __call__(self):
+        return self.gradient(*self.args)
+
+
+class _ConstraintJacobian:
+    """The Jacobian (2 (W + E), D) of one point's constraints (:meth:`Problem.constraints_and_jacobian`),
+    computed when called, at the phases that set them only (the same numbers as the Jacobian's rows
+    at every phase: elementwise in the phase)."""
+
+    def __init__(self, problem, x, tau, theta, kj, kc, cc, far):
+        self.args = (problem, x, tau, theta, kj, kc, cc, far)
+
+    def __call__(self) -> np.ndarray:
+        return constraint_jacobians([self])[0]
+
+
+def constraint_jacobians(jacobians) -> list:
+    """The Jacobians of several points' constraints, their angle Jacobians and clearance
+    gradients in one compiled call each (point by point, shape by shape: the same numbers as one
+    point at a time).
+
+    Parameters
+    ----------
+    jacobians : sequence of _ConstraintJacobian
+        The callables :meth:`.Problem.constraints_and_jacobians_later` returned, of one problem.
+
+    Returns
+    -------
+    list of ndarray, each of shape (2 (W + E), D)
+    """
+    problem, tau = jacobians[0].args[0], jacobians[0].args[2]
+    if any(jc.args[2] is not tau and not np.array_equal(jc.args[2], tau) for jc in jacobians):
+        return [j for jc in jacobians for j in constraint_jacobians([jc])]  # other extra phases
+    Js = problem.family.jacobian_at_batch([jc.args[1] for jc in jacobians], tau,
+                                          np.stack([np.concatenate([jc.args[4], jc.args[5]]) for jc in jacobians]))
+    parts = []
+    for jc, J in zip(jacobians, Js):
+        problem, x, tau, theta, kj, kc, cc, far = jc.args
+        Jj, Jc = J[:, :len(kj)], J[:, len(kj):]
+        i = _binding_joint(theta[kj], problem.robot)
+        gj = -np.sign(theta[kj, i])[:, None] * Jj[:, np.arange(len(kj)), i].T  # (W+E, D)
+        near = np.ones(len(kc), dtype=bool) if far is None else cc <= far
+        parts.append((Jc, gj, near, theta[kc[near]]))
+    robot = jacobians[0].args[0].robot
+    dc = clearance_gradient(np.concatenate([p[3] for p in parts]), robot)  # (sum M, N)
+    out, at = [], 0
+    for Jc, gj, near, th in parts:
+        gc = np.zeros((len(near), Jc.shape[0]))
+        gc[near] = np.einsum("mn,dmn->md", dc[at:at + len(th)], Jc[:, near, :])
+        at += len(th)
+        out.append(np.concatenate([gj, gc / robot.link_length_m]))
+    return out

@@ -1,0 +1,192 @@
+"""Screening runs in lockstep: many short SLSQP solves advanced together, their points evaluated in
+batches.
+
+A search screens its best starts by short SLSQP runs (:func:`.search._screen`), each a few hundred
+evaluated points on a small problem, where the time goes to the Python around each point's
+compiled kernels rather than to the kernels. Here every run is a generator that follows
+:func:`scipy.optimize.minimize`'s SLSQP loop step by step (scipy's own reverse-communication
+kernel, ``scipy.optimize._slsqplib.slsqp``, scipy >= 1.16) and yields each point it needs; the
+driver evaluates the points all runs need at once (:meth:`.Problem.rotations_and_gradients_later`,
+:meth:`.Problem.constraints_and_jacobians_later`, :func:`~omegaturn.quasistatic.gradient.cycle_gradients`:
+one kernel call for the batch, each gait on its own) and hands them back. Each run sees exactly the
+numbers it would see alone, so its record is the same bit for bit as :func:`.local.run_local`'s
+(``tests/test_design_lockstep.py`` compares them).
+
+Only the exact-gradient path (isotropic Coulomb on the links) is batched; :func:`available` says
+whether a problem can run here, and the search falls back to one run at a time otherwise (or
+with a scipy without the reverse-communication kernel).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .._threads import one_blas_thread
+from ..quasistatic.gradient import cycle_gradients
+from .derivatives import ExactGradient, constraint_jacobians
+from .local import Evaluations, screen_record
+from .problem import FAR_CLEARANCE, Failure, Problem, Tally
+
+try:  # scipy >= 1.16: SLSQP as a C kernel driven by a Python loop (reverse communication)
+    from scipy.optimize._slsqplib import slsqp as _slsqp_kernel
+except ImportError:  # pragma: no cover - older scipy: the screens run one at a time
+    _slsqp_kernel = None
+
+__all__ = ["available", "run_screens"]
+
+#: What a run waits for at a point: its value (objective and constraints) or also its gradients.
+VALUE, GRADIENT = "value", "gradient"
+
+#: scipy's messages for SLSQP's exit modes (scipy.optimize._slsqp_py), for the records.
+EXIT_MODES = {-1: "Gradient evaluation required (g & a)", 0: "Optimization terminated successfully",
+              1: "Function evaluation required (f & c)", 2: "More equality constraints than independent variables",
+              3: "More than 3*n iterations in LSQ subproblem", 4: "Inequality constraints incompatible",
+              5: "Singular matrix E in LSQ subproblem", 6: "Singular matrix C in LSQ subproblem",
+              7: "Rank-deficient equality constraint subproblem HFTI",
+              8: "Positive directional derivative for linesearch", 9: "Iteration limit reached"}
+
+
+def available(problem: Problem) -> bool:
+    """Whether screening runs of ``problem`` can run in lockstep: scipy's reverse-communication
+    SLSQP kernel is there and the problem takes the exact gradient.
+
+    Parameters
+    ----------
+    problem : Problem
+        The (screening) problem.
+    """
+    return _slsqp_kernel is not None and problem.gradient_path == "exact"
+
+
+def _solve(ev: Evaluations, x0, max_iter: int, trace: list):
+    """One SLSQP solve as ``scipy.optimize.minimize(method="SLSQP")`` with :func:`.local._slsqp`'s
+    functions runs it, as a generator: it yields each point (a copy) whose value, and then whose
+    gradient, it is about to ask ``ev`` for (``(VALUE or GRADIENT, x)``), and returns (exit mode, iterations). Raises Failure
+    where ``ev`` does."""
+    problem = ev.problem
+    bounds = problem.bounds
+    xl, xu = bounds[:, 0].astype(float), bounds[:, 1].astype(float)
+    yield VALUE, np.array(x0, dtype=float)
+    ev.point(x0)
+    x = np.clip(np.clip(np.asarray(x0, dtype=float), xl, xu), xl, xu)  # local._slsqp's, then scipy's
+    yield VALUE, x.copy()
+    m, n = len(ev.point(x)[1]), len(x)
+    state = {"acc": problem.optimizer.ftol, "alpha": 0.0, "f0": 0.0, "gs": 0.0, "h1": 0.0, "h2": 0.0,
+             "h3": 0.0, "h4": 0.0, "t": 0.0, "t0": 0.0, "tol": 10.0 * problem.optimizer.ftol, "exact": 0,
+             "inconsistent": 0, "reset": 0, "iter": 0, "itermax": int(max_iter), "line": 0, "m": m,
+             "meq": 0, "mode": 0, "n": n}
+    indices = np.zeros([max(m + 2 * n + 2, 1)], dtype=np.int32)
+    size = n * (n + 1) // 2 + 3 * m * n - (m + 5 * n + 7) * 0 + 9 * m + 8 * n * n + 35 * n + 28
+    buffer = np.zeros(max(size + (2 * n * (n + 1) if m == 0 else 0), 1), dtype=np.float64)
+    fx = -ev.point(x)[0]
+    yield GRADIENT, x.copy()
+    g = -ev.stencil(x)[0]
+    mult = np.zeros([max(1, m + 2 * n + 2)], dtype=np.float64)
+    C = np.zeros([max(1, m), n], dtype=np.float64, order="F")
+    d = np.zeros([max(1, m)], dtype=np.float64)
+    C[:m, :] = np.atleast_2d(ev.stencil(x)[1])
+    d[:m] = np.atleast_1d(ev.point(x)[1]).ravel()
+    iter_prev = 0
+    while True:
+        _slsqp_kernel(state, fx, g, C, d, x, mult, xl, xu, buffer, indices)
+        if state["mode"] == 1:  # objective and constraints
+            yield VALUE, x.copy()
+            fx = -ev.point(x)[0]
+            d[:m] = np.atleast_1d(ev.point(x)[1]).ravel()
+        if state["mode"] == -1:  # gradients
+            yield GRADIENT, x.copy()
+            g = -ev.stencil(x)[0]
+            C[:m, :] = np.atleast_2d(ev.stencil(x)[1])
+        if state["iter"] > iter_prev:
+            xk = x.copy()
+            yield VALUE, xk
+            trace.append(float(np.degrees(ev.point(xk)[0])))
+        if abs(state["mode"]) != 1:
+            break
+        iter_prev = state["iter"]
+    return state["mode"], state["iter"]
+
+
+def _evaluate(pending) -> None:
+    """The values of the new points the runs waiting at ``pending`` ({run's Evaluations: x}) ask
+    for, in batches: the gaits solved in one call, the constraints of those with the same extra
+    phases in another; a point that fails is recorded as failed for its run."""
+    new = [(ev, x) for ev, x in pending.items() if not ev.has(x)]
+    if new:
+        problem = new[0][0].problem
+        rots = problem.rotations_and_gradients_later([x for _, x in new], [ev.tally for ev, _ in new])
+        good = []
+        for (ev, x), r in zip(new, rots):
+            if isinstance(r, Failure):
+                ev.fail(x, r)
+            elif not r[1]:
+                ev.fail(x, Failure(f"force balance did not converge at a candidate (x = {np.round(x, 4).tolist()})"))
+            else:
+                good.append((ev, x, r))
+        by_tau: dict[bytes, list] = {}
+        for item in good:
+            by_tau.setdefault(item[0].tau.tobytes(), []).append(item)
+        for items in by_tau.values():
+            cons = problem.constraints_and_jacobians_later([x for _, x, _ in items], items[0][0].tau, far=FAR_CLEARANCE)
+            for (ev, x, r), (c, J) in zip(items, cons):
+                ev.store(x, r[0], r[2], c, J)
+
+
+def _gradients(pending) -> None:
+    """The exact gradients and constraint Jacobians the runs at ``pending`` ask for next, each
+    kind in one pass of the kernels."""
+    want = [(ev, x, ev.gradient_later(x)) for ev, x in pending.items()]
+    want = [(ev, x, gl) for ev, x, gl in want if gl is not None and isinstance(gl[0], ExactGradient)]
+    if want:
+        gs = cycle_gradients([gl[0].item for _, _, gl in want])
+        Js = constraint_jacobians([gl[1] for _, _, gl in want])
+        for (ev, x, _), g, J in zip(want, gs, Js):
+            ev.store_gradient(x, g, J)
+
+
+def run_screens(jobs) -> list:
+    """Run screening :class:`.local.LocalJob` s (``screen=True``, one problem with :func:`available`)
+    in lockstep, with one BLAS thread; the records of :func:`.local.run_local`, in order.
+
+    Parameters
+    ----------
+    jobs : sequence of LocalJob
+        The screening runs.
+    """
+    with one_blas_thread():
+        return _run_screens(list(jobs))
+
+
+def _run_screens(jobs: list) -> list:
+    t0 = time.perf_counter()
+    runs = []
+    for job in jobs:
+        x0 = np.asarray(job.x0, dtype=float)
+        best, trace = {"x": x0, "f": -np.inf}, []
+        ev = Evaluations(job.problem, job.sign, np.zeros(0), best, Tally())
+        max_iter = job.problem.optimizer.max_iter if job.max_iter is None else job.max_iter
+        runs.append({"job": job, "ev": ev, "trace": trace, "gen": _solve(ev, x0, max_iter, trace),
+                     "x": None, "out": None})
+    active = [r for r in runs if _advance(r)]
+    while active:
+        _evaluate({r["ev"]: r["x"][1] for r in active})
+        _gradients({r["ev"]: r["x"][1] for r in active if r["x"][0] == GRADIENT})
+        active = [r for r in active if _advance(r)]
+    elapsed = (time.perf_counter() - t0) / max(1, len(runs))
+    return [screen_record(np.asarray(r["job"].x0, dtype=float), r["job"].sign, r["ev"].best, r["ev"].tally,
+                          r["trace"], *r["out"], elapsed) for r in runs]
+
+
+def _advance(run: dict) -> bool:
+    """Resume one run to its next point; False (and its outcome in ``run["out"]``) when it ended."""
+    try:
+        run["x"] = run["gen"].send(None)
+        return True
+    except StopIteration as stop:
+        mode, nit = stop.value
+        run["out"] = (EXIT_MODES[mode], nit, mode == 0)
+    except Failure as e:
+        run["out"] = (str(e), 0, False)
+    return False

@@ -1,0 +1,117 @@
+"""Screening runs in lockstep (issue 12's speed): the batched evaluations and the lockstep SLSQP
+driver give every run exactly the numbers it gets alone.
+
+Every comparison here is exact (``==`` on floats): each point's gait is solved, differentiated and
+checked on its own inside the batched kernels, and the lockstep driver follows scipy's own SLSQP
+loop, so a difference in the last bit would be a bug (or a scipy whose reverse-communication
+kernel changed: then :func:`omegaturn.design.lockstep.available` must say no).
+"""
+
+import numpy as np
+import pytest
+
+from omegaturn import Robot, SolverSettings
+from omegaturn.design import OptimizeSettings, TwoWaveFamily, optimize_two_wave
+from omegaturn.design import lockstep
+from omegaturn.design.derivatives import constraint_jacobians
+from omegaturn.design.local import LocalJob, run_local
+from omegaturn.design.problem import Failure, Problem, Tally
+from omegaturn.media import Coulomb
+from omegaturn.quasistatic.gradient import cycle_gradients
+
+DEG = np.pi / 180
+SOLVER = SolverSettings(n_steps=32)
+SMALL = OptimizeSettings(n_starts=12, n_screen=6, screen_iter=8, n_local=2, phase_samples=32, verify_samples=512)
+
+
+def problem(n_joints=6, theta_max=75 * DEG, solver=SOLVER, optimizer=SMALL):
+    robot = Robot(n_joints=n_joints, theta_max=theta_max)
+    return Problem(TwoWaveFamily.for_robot(robot, k_f=1.5, k_o=1.0), robot, Coulomb(), solver, optimizer)
+
+
+def points(pr, n, seed=0):
+    sb = pr.family.sample_box
+    return np.random.default_rng(seed).uniform(sb[:, 0], sb[:, 1], size=(n, pr.family.dim))
+
+
+def test_batched_evaluations_are_the_single_ones_bit_for_bit():
+    pr = problem()
+    X = points(pr, 5)
+    extra = np.array([0.4, 2.5])
+    tallies = [Tally() for _ in X]
+    many = pr.rotations_and_gradients_later(X, tallies)
+    cons = pr.constraints_and_jacobians_later(X, extra, far=0.5)
+    assert [t.n for t in tallies] == [1] * len(X)
+    grads = cycle_gradients([g.item for _, _, g in many])
+    jacs = constraint_jacobians([J for _, J in cons])
+    for k, x in enumerate(X):
+        rot, ok, g = pr.rotation_and_gradient_later(x, Tally())
+        c, J = pr.constraints_and_jacobian_later(x, extra, far=0.5)
+        assert (many[k][0], many[k][1]) == (rot, ok)
+        assert np.array_equal(grads[k], g()) and np.array_equal(many[k][2](), g())
+        assert np.array_equal(cons[k][0], c) and np.array_equal(jacs[k], J())
+    # the family's batched angles: the compiled kernel for K points, each as alone
+    fam, tau = pr.family, np.linspace(0, 2 * np.pi, 17)
+    th, dth, Jb, dJb = fam.angle_jacobian_batch(X, tau)
+    rows = np.array([[1, 5, 16], [0, 3, 3], [2, 2, 9], [16, 0, 1], [4, 8, 12]])
+    Jr = fam.jacobian_at_batch(X, tau, rows)
+    for k, x in enumerate(X):
+        single = fam.angle_jacobian(x, tau)
+        assert all(np.array_equal(a, b) for a, b in zip((th[k], dth[k], Jb[k], dJb[k]), single))
+        assert np.array_equal(fam.shape_angles_batch(X, tau)[k], fam.shape_angles(x, tau))
+        assert np.array_equal(Jr[k], fam.jacobian_at(x, tau, rows[k]))
+
+
+def test_an_invalid_candidate_fails_alone_in_a_batch():
+    pr = problem()
+    X = points(pr, 3)
+    bad = X[1].copy()
+    bad[1] = np.nan  # gamma: not a number
+    out = pr.rotations_and_gradients_later([X[0], bad, X[2]], [Tally(), Tally(), Tally()])
+    assert isinstance(out[1], Failure) and "not a valid gait" in str(out[1])
+    assert out[0][0] == pr.rotation_and_gradient_later(X[0], Tally())[0]
+    assert out[2][0] == pr.rotation_and_gradient_later(X[2], Tally())[0]
+
+
+def test_feasible_is_the_sign_of_the_constraints():
+    pr = problem()
+    X = np.concatenate([points(pr, 40, seed=3), 0.3 * points(pr, 20, seed=4)])
+    gaits = pr.gaits(X)
+    ok = pr.feasible(gaits)
+    assert np.array_equal(ok, pr.constraints(gaits).min(axis=-1) >= 0)
+    assert 0 < ok.sum() < len(X)  # both kinds are there: the test could fail
+    assert pr.feasible([]).shape == (0,)
+
+
+def _strip(rec):
+    return {k: v for k, v in rec.items() if k != "time_s"}
+
+
+@pytest.mark.skipif(not lockstep.available(problem()), reason="scipy without the reverse-communication SLSQP kernel")
+def test_lockstep_screens_are_the_runs_alone():
+    pr = problem()
+    coarse = problem(solver=SolverSettings(n_steps=16))
+    X = points(pr, 6, seed=1)
+    jobs = [LocalJob(coarse, tuple(map(float, x)), s, max_iter=it, screen=True)
+            for x, s, it in zip(X, (1.0, -1.0, 1.0, -1.0, 1.0, -1.0), (8, 8, 3, 30, 8, 1))]
+    together = lockstep.run_screens(jobs)
+    alone = [run_local(j) for j in jobs]
+    assert [_strip(r) for r in together] == [_strip(r) for r in alone]
+    msgs = {r["message"] for r in alone}
+    assert "Iteration limit reached" in msgs and len(msgs) >= 2  # ended in more than one way
+    # a force balance that cannot converge (one Newton iteration): every run fails the same way
+    stiff = problem(solver=SolverSettings(n_steps=16, max_iter=1, tol=1e-14))
+    jobs = [LocalJob(stiff, tuple(map(float, x)), 1.0, max_iter=5, screen=True) for x in X[:3]]
+    together, alone = lockstep.run_screens(jobs), [run_local(j) for j in jobs]
+    assert [_strip(r) for r in together] == [_strip(r) for r in alone]
+    assert all("did not converge" in r["message"] for r in together)
+
+
+def test_a_search_is_the_same_with_and_without_lockstep(monkeypatch):
+    robot = Robot(n_joints=6, theta_max=75 * DEG)
+    a = optimize_two_wave(robot, k_f=1.5, k_o=1.0, optimizer=SMALL, solver=SOLVER)
+    monkeypatch.setattr(lockstep, "available", lambda problem: False)
+    b = optimize_two_wave(robot, k_f=1.5, k_o=1.0, optimizer=SMALL, solver=SOLVER)
+    assert a.objective_deg == b.objective_deg and a.gait == b.gait
+    assert a.n_evaluations == b.n_evaluations
+    assert a.history["screens"] == b.history["screens"]
