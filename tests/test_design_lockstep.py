@@ -16,7 +16,8 @@ from omegaturn.design import lockstep
 from omegaturn.design.derivatives import constraint_jacobians
 from omegaturn.design.local import LocalJob, run_local
 from omegaturn.design.problem import Failure, Problem, Tally
-from omegaturn.media import Coulomb
+from omegaturn.media import Coulomb, parse_medium
+from omegaturn.quasistatic import gradient
 from omegaturn.quasistatic.gradient import cycle_gradients
 
 DEG = np.pi / 180
@@ -24,9 +25,9 @@ SOLVER = SolverSettings(n_steps=32)
 SMALL = OptimizeSettings(n_starts=12, n_screen=6, screen_iter=8, n_local=2, phase_samples=32, verify_samples=512)
 
 
-def problem(n_joints=6, theta_max=75 * DEG, solver=SOLVER, optimizer=SMALL):
+def problem(n_joints=6, theta_max=75 * DEG, solver=SOLVER, optimizer=SMALL, medium=None):
     robot = Robot(n_joints=n_joints, theta_max=theta_max)
-    return Problem(TwoWaveFamily.for_robot(robot, k_f=1.5, k_o=1.0), robot, Coulomb(), solver, optimizer)
+    return Problem(TwoWaveFamily.for_robot(robot, k_f=1.5, k_o=1.0), robot, medium or Coulomb(), solver, optimizer)
 
 
 def points(pr, n, seed=0):
@@ -115,3 +116,20 @@ def test_a_search_is_the_same_with_and_without_lockstep(monkeypatch):
     assert a.objective_deg == b.objective_deg and a.gait == b.gait
     assert a.n_evaluations == b.n_evaluations
     assert a.history["screens"] == b.history["screens"]
+
+
+@pytest.mark.skipif(not lockstep.available(problem()), reason="scipy without the reverse-communication SLSQP kernel")
+def test_the_implicit_path_batched_and_in_lockstep_is_the_same(monkeypatch):
+    """Granular RFT (the implicit gradient): its balances solved together, its gradients in chunks
+    of two (so that a chunk boundary falls inside the batch), each point's numbers as alone."""
+    monkeypatch.setattr(gradient, "IMPLICIT_CHUNK", 2)
+    pr = problem(medium=parse_medium("granular"), solver=SolverSettings(n_steps=16))
+    assert pr.gradient_path == "implicit" and lockstep.available(pr)
+    X = points(pr, 3, seed=5)
+    many = pr.rotations_and_gradients_later(X, [Tally() for _ in X])
+    grads = gradient.implicit_gradients([g.item for _, _, g in many])
+    for k, x in enumerate(X):
+        rot, ok, g = pr.rotation_and_gradient_later(x, Tally())
+        assert (many[k][0], many[k][1]) == (rot, ok) and np.array_equal(grads[k], g())
+    jobs = [LocalJob(pr, tuple(map(float, x)), s, max_iter=3, screen=True) for x, s in zip(X, (1.0, -1.0, 1.0))]
+    assert [_strip(r) for r in lockstep.run_screens(jobs)] == [_strip(r) for r in (run_local(j) for j in jobs)]

@@ -14,11 +14,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..geometry.feasibility import clearance
-from ..quasistatic.gradient import cycle_gradients
+from ..quasistatic.gradient import cycle_gradients, implicit_gradients
 from ..robot import Robot
 from ._clearance_grad import clearance_and_gradient
 
-__all__ = ["ExactGradient", "clearance_gradient", "constraint_jacobians", "CLEARANCE_FD_STEP"]
+__all__ = ["LaterGradient", "ExactGradient", "ImplicitGradient", "clearance_gradient", "constraint_jacobians", "CLEARANCE_FD_STEP"]
 
 #: Step (rad) of the central differences of the clearance in joint space (geometry only).
 CLEARANCE_FD_STEP = 1e-7
@@ -51,14 +51,14 @@ def _binding_joint(theta, robot: Robot) -> np.ndarray:
     return (robot.limits - np.abs(theta)).argmin(-1)
 
 
-class ExactGradient:
-    """The exact-path gradient of one solved gait, computed when called (``item``: the tuple
-    :func:`~omegaturn.quasistatic.gradient.cycle_gradients` takes).
+class LaterGradient:
+    """The rotation's gradient at one solved gait, computed when called: ``batch([item])[0]``, where
+    ``batch`` takes several gaits' items at once (:meth:`gradients`).
 
     Parameters
     ----------
-    cycles : SolvedCycles
-        The solved batch (:class:`~omegaturn.quasistatic.gradient.SolvedCycles`).
+    cycles : SolvedCycles or ImplicitCycles
+        The solved batch the gait belongs to.
     k : int
         The gait's index in it.
     theta_jac, dtheta_jac : ndarray, shape (P, T, N)
@@ -66,24 +66,61 @@ class ExactGradient:
     """
 
     __slots__ = ("item",)
+    batch = staticmethod(cycle_gradients)
 
     def __init__(self, cycles, k, theta_jac, dtheta_jac):
         self.item = (cycles, k, theta_jac, dtheta_jac)
 
     def __call__(self) -> np.ndarray:
-        return cycle_gradients([self.item])[0]
+        return self.batch([self.item])[0]
+
+    @classmethod
+    def gradients(cls, later) -> list:
+        """The gradients (P,) of several gaits of this kind in one pass of the kernels (each
+        gait's numbers those it has alone).
+
+        Parameters
+        ----------
+        later : sequence of LaterGradient
+            Of this class.
+        """
+        return cls.batch([g.item for g in later])
 
 
-class _Bound:
-    """``gradient(theta_jac, dtheta_jac)`` when called."""
+class ExactGradient(LaterGradient):
+    """The exact path's (isotropic Coulomb on the links): :func:`~omegaturn.quasistatic.gradient.cycle_gradients`
+    of a :class:`~omegaturn.quasistatic.gradient.SolvedCycles` gait.
 
-    __slots__ = ("gradient", "args")
+    Parameters
+    ----------
+    cycles : SolvedCycles
+        The solved batch the gait belongs to.
+    k : int
+        The gait's index in it.
+    theta_jac, dtheta_jac : ndarray, shape (P, T, N)
+        Its angles' and rates' derivatives with respect to the P parameters.
+    """
 
-    def __init__(self, gradient, *args):
-        self.gradient, self.args = gradient, args
+    __slots__ = ()
+    batch = staticmethod(cycle_gradients)
 
-    def __call__(self):
-        return self.gradient(*self.args)
+
+class ImplicitGradient(LaterGradient):
+    """The implicit path's (any law solved on the body's elements): :func:`~omegaturn.quasistatic.gradient.implicit_gradients`
+    of an :class:`~omegaturn.quasistatic.gradient.ImplicitCycles` gait.
+
+    Parameters
+    ----------
+    cycles : ImplicitCycles
+        The solved batch the gait belongs to.
+    k : int
+        The gait's index in it.
+    theta_jac, dtheta_jac : ndarray, shape (P, T, N)
+        Its angles' and rates' derivatives with respect to the P parameters.
+    """
+
+    __slots__ = ()
+    batch = staticmethod(implicit_gradients)
 
 
 class _ConstraintJacobian:

@@ -7,14 +7,17 @@ compiled kernels rather than to the kernels. Here every run is a generator that 
 :func:`scipy.optimize.minimize`'s SLSQP loop step by step (scipy's own reverse-communication
 kernel, ``scipy.optimize._slsqplib.slsqp``, scipy >= 1.16) and yields each point it needs; the
 driver evaluates the points all runs need at once (:meth:`.Problem.rotations_and_gradients_later`,
-:meth:`.Problem.constraints_and_jacobians_later`, :func:`~omegaturn.quasistatic.gradient.cycle_gradients`:
-one kernel call for the batch, each gait on its own) and hands them back. Each run sees exactly the
+:meth:`.Problem.constraints_and_jacobians_later`, :func:`~omegaturn.quasistatic.gradient.cycle_gradients`,
+:func:`~omegaturn.quasistatic.gradient.implicit_gradients`: one call for the batch, each gait on
+its own) and hands them back. Each run sees exactly the
 numbers it would see alone, so its record is the same bit for bit as :func:`.local.run_local`'s
 (``tests/test_design_lockstep.py`` compares them).
 
-Only the exact-gradient path (isotropic Coulomb on the links) is batched; :func:`available` says
-whether a problem can run here, and the search falls back to one run at a time otherwise (or
-with a scipy without the reverse-communication kernel).
+The implicit-function gradients are batched: the exact one of isotropic Coulomb friction on the
+links, and the implicit one of every other law on the body's elements (granular RFT, viscous,
+anisotropic Coulomb: their balances solved for the batch in one call too). :func:`available` says
+whether a problem can run here; the search falls back to one run at a time otherwise (screens
+with differences of the simulator, or a scipy without the reverse-communication kernel).
 """
 
 from __future__ import annotations
@@ -24,8 +27,7 @@ import time
 import numpy as np
 
 from .._threads import one_blas_thread
-from ..quasistatic.gradient import cycle_gradients
-from .derivatives import ExactGradient, constraint_jacobians
+from .derivatives import ExactGradient, ImplicitGradient, constraint_jacobians
 from .local import Evaluations, screen_record
 from .problem import FAR_CLEARANCE, Failure, Problem, Tally
 
@@ -50,14 +52,15 @@ EXIT_MODES = {-1: "Gradient evaluation required (g & a)", 0: "Optimization termi
 
 def available(problem: Problem) -> bool:
     """Whether screening runs of ``problem`` can run in lockstep: scipy's reverse-communication
-    SLSQP kernel is there and the problem takes the exact gradient.
+    SLSQP kernel is there and the problem takes an implicit-function gradient (the exact one of
+    isotropic Coulomb friction, or the implicit one of any other law on the body's elements).
 
     Parameters
     ----------
     problem : Problem
         The (screening) problem.
     """
-    return _slsqp_kernel is not None and problem.gradient_path == "exact"
+    return _slsqp_kernel is not None and problem.gradient_path in ("exact", "implicit")
 
 
 def _solve(ev: Evaluations, x0, max_iter: int, trace: list):
@@ -135,15 +138,17 @@ def _evaluate(pending) -> None:
 
 
 def _gradients(pending) -> None:
-    """The exact gradients and constraint Jacobians the runs at ``pending`` ask for next, each
-    kind in one pass of the kernels."""
+    """The gradients and constraint Jacobians the runs at ``pending`` ask for next, each kind in
+    one pass of the kernels (:meth:`.derivatives.LaterGradient.gradients`: the exact path's and
+    the implicit path's)."""
     want = [(ev, x, ev.gradient_later(x)) for ev, x in pending.items()]
-    want = [(ev, x, gl) for ev, x, gl in want if gl is not None and isinstance(gl[0], ExactGradient)]
-    if want:
-        gs = cycle_gradients([gl[0].item for _, _, gl in want])
-        Js = constraint_jacobians([gl[1] for _, _, gl in want])
-        for (ev, x, _), g, J in zip(want, gs, Js):
-            ev.store_gradient(x, g, J)
+    for kind in (ExactGradient, ImplicitGradient):
+        these = [(ev, x, gl) for ev, x, gl in want if gl is not None and type(gl[0]) is kind]
+        if these:
+            gs = kind.gradients([gl[0] for _, _, gl in these])
+            Js = constraint_jacobians([gl[1] for _, _, gl in these])
+            for (ev, x, _), g, J in zip(these, gs, Js):
+                ev.store_gradient(x, g, J)
 
 
 def run_screens(jobs) -> list:

@@ -27,10 +27,9 @@ from ..gaits.base import phase_grid
 from ..geometry.feasibility import clearance, gait_margins, phase_margins, window_clearance, zoom_minima
 from ..media import ForceLaw
 from ..quasistatic import SolverSettings, rotation_per_cycle
-from ..quasistatic.gradient import (SolvedCycles, has_exact_gradient, has_implicit_gradient,
-                                    implicit_rotation_and_gradient_later)
+from ..quasistatic.gradient import ImplicitCycles, SolvedCycles, has_exact_gradient, has_implicit_gradient
 from ..robot import Robot, joint_limit_margin
-from .derivatives import ExactGradient, _Bound, _ConstraintJacobian, clearance_gradient
+from .derivatives import ExactGradient, ImplicitGradient, _ConstraintJacobian, clearance_gradient
 from .parameters import GaitFamily
 from .settings import OptimizeSettings
 
@@ -313,8 +312,10 @@ class Problem:
         """:meth:`rotation_and_gradient_later` of K points, each counted in its own tally: for each
         (rotation, convergence, gradient callable), or the :class:`Failure` it raised. The exact
         path solves the gaits in one call of the compiled kernel (each gait on its own: the same
-        numbers as one by one), and its gradient callables are :class:`ExactGradient`, which
-        :func:`~omegaturn.quasistatic.gradient.cycle_gradients` can also take together.
+        numbers as one by one), the implicit path in one call of the balance, and their gradient
+        callables are :class:`~.derivatives.ExactGradient` and :class:`~.derivatives.ImplicitGradient`,
+        whose items :func:`~omegaturn.quasistatic.gradient.cycle_gradients` and
+        :func:`~omegaturn.quasistatic.gradient.implicit_gradients` also take together.
 
         Parameters
         ----------
@@ -338,14 +339,11 @@ class Problem:
             return out
         th, dth, J, dJ = self.family.angle_jacobian_batch([out[i] for i in todo], _grid(self.solver.n_steps, True))
         if self.gradient_path == "implicit":
-            for k, i in enumerate(todo):
-                rot, ok, gradient = implicit_rotation_and_gradient_later(th[k], dth[k], self.robot, self.medium,
-                                                                         self.solver)
-                out[i] = (rot, ok, _Bound(gradient, J[k], dJ[k]))
+            cycles, grad = ImplicitCycles(th, dth, self.robot, self.medium, self.solver), ImplicitGradient
         else:
-            cycles = SolvedCycles(th, dth, self.robot, self.solver)
-            for k, i in enumerate(todo):
-                out[i] = (float(cycles.rotation[k]), bool(cycles.converged[k]), ExactGradient(cycles, k, J[k], dJ[k]))
+            cycles, grad = SolvedCycles(th, dth, self.robot, self.solver), ExactGradient
+        for k, i in enumerate(todo):
+            out[i] = (float(cycles.rotation[k]), bool(cycles.converged[k]), grad(cycles, k, J[k], dJ[k]))
         return out
 
     def rotation(self, gaits, tally: Tally) -> tuple[np.ndarray, np.ndarray]:

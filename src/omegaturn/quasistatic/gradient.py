@@ -62,7 +62,7 @@ from .scaling import power_of_two_inverse
 from .settings import GRAVITY, SolverSettings
 
 __all__ = ["rotation_gradient", "rotation_and_gradient_later", "has_exact_gradient", "COMPLEX_STEP",
-           "SolvedCycles", "cycle_gradients",
+           "SolvedCycles", "cycle_gradients", "ImplicitCycles", "implicit_gradients",
            "implicit_rotation_and_gradient_later", "has_implicit_gradient", "IMPLICIT_FD_STEP"]
 
 #: Complex step (relative to order-one inputs): far below any truncation, far above underflow.
@@ -273,44 +273,88 @@ def implicit_rotation_and_gradient_later(theta, dtheta, robot: Robot, medium, so
     converged : bool; gradient : callable, which maps ``theta_jac`` and ``dtheta_jac`` (P, T, N) to
     the derivatives (P,) (rad per unit parameter).
     """
-    from .simulation import cycle_twists
-    theta = np.asarray(theta, dtype=float)
-    dtheta = np.asarray(dtheta, dtype=float)
-    bv, el = cycle_twists(theta, dtheta, robot, medium, solver)
-    if el is None:
-        raise ValueError("the implicit gradient needs the element path: isotropic Coulomb solved on the "
-                         "links has its exact gradient (rotation_and_gradient_later)")
-    rot = float(bv.xi[:, 2].sum() * (2 * np.pi / theta.shape[0]))
-
-    def gradient(theta_jac, dtheta_jac):
-        return _implicit_gradient(theta, dtheta, np.asarray(theta_jac, dtype=float),
-                                  np.asarray(dtheta_jac, dtype=float), bv.xi, el, robot, medium, solver, step)
-
-    return rot, bool(np.all(bv.converged)), gradient
+    cycles = ImplicitCycles(np.asarray(theta, dtype=float)[None], np.asarray(dtheta, dtype=float)[None],
+                            robot, medium, solver, step=step)
+    return (float(cycles.rotation[0]), bool(cycles.converged[0]),
+            lambda theta_jac, dtheta_jac: implicit_gradients([(cycles, 0, theta_jac, dtheta_jac)])[0])
 
 
-def _implicit_gradient(theta, dtheta, theta_jac, dtheta_jac, xi, el, robot, medium, solver, step):
-    """The derivatives (P,) of :func:`implicit_rotation_and_gradient_later` at its solution ``xi``
-    (T, 3), elements ``el``."""
+class ImplicitCycles:
+    """K gaits' cycles of a law solved on the body's elements, solved in one call of the balance
+    (each gait on its own: the same numbers as alone) and kept for their implicit-function
+    gradients (:func:`implicit_gradients`).
+
+    Parameters
+    ----------
+    theta, dtheta : (K, T, N) joint angles (rad) and phase rates at the ``T = solver.n_steps``
+        step midpoints.
+    robot : Robot
+    medium : ForceLaw
+        Any law (:func:`has_implicit_gradient`).
+    solver : SolverSettings
+    step : float
+        Difference step of the geometry along the parameter directions (:data:`IMPLICIT_FD_STEP`).
+
+    Attributes
+    ----------
+    rotation : (K,) rotation per cycle (rad); converged : (K,) bool.
+    """
+
+    def __init__(self, theta, dtheta, robot: Robot, medium, solver: SolverSettings, *, step: float = IMPLICIT_FD_STEP):
+        from .simulation import cycle_twists
+        self.theta, self.dtheta, self.robot, self.medium, self.solver, self.step = (theta, dtheta, robot, medium,
+                                                                                   solver, step)
+        self.bv, self.el = cycle_twists(theta, dtheta, robot, medium, solver)
+        if self.el is None:
+            raise ValueError("the implicit gradient needs the element path: isotropic Coulomb solved on the "
+                             "links has its exact gradient (rotation_and_gradient_later)")
+        h = 2 * np.pi / theta.shape[-2]
+        self.rotation = np.array([float(self.bv.xi[k, :, 2].sum() * h) for k in range(len(theta))])
+        self.converged = np.array([bool(np.all(c)) for c in self.bv.converged])
+
+
+#: Gaits per pass of :func:`implicit_gradients` (a pass's arrays grow with it: at 4 gaits of 32
+#: steps they stay within a few megabytes; 48 at once spent more time moving memory than it saved).
+IMPLICIT_CHUNK = 4
+
+
+def implicit_gradients(items) -> list:
+    """Implicit-function gradients of several solved cycles (:func:`implicit_rotation_and_gradient_later`)
+    in one pass: the shifted shapes' geometry, the forces and the wrench derivatives of every step
+    of every item in one call each (each step on its own, each gait in its own units), each
+    gait's adjoint sum alone.
+
+    Parameters
+    ----------
+    items : sequence of (ImplicitCycles, k, theta_jac, dtheta_jac)
+        Gait ``k`` of an :class:`ImplicitCycles` and its angles' and rates' derivatives (P, T, N)
+        with respect to P parameters; every item of one robot, medium, solver, T and P.
+
+    Returns
+    -------
+    list of (P,) arrays: d rotation / d p (rad per unit parameter), the same numbers for each item
+    as when it is alone.
+    """
+    items = list(items)
+    if len(items) > IMPLICIT_CHUNK:
+        return [g for i in range(0, len(items), IMPLICIT_CHUNK)
+                for g in implicit_gradients(items[i:i + IMPLICIT_CHUNK])]
     from .balance import _law_schedule
     from .elements import body_elements
     from .residual import element_velocities, problem_scales, wrench_jacobian
-    from .scaling import scale_loads
-    T, P = theta.shape[0], theta_jac.shape[0]
-    # The solver's dimensionless units (.scaling): the same exact power-of-two factors for the
-    # solution and for every shifted shape, so only the units change, not the root.
-    fl = power_of_two_inverse(np.max(np.abs(el.p))) if el.p.size else 1.0
-    w = scale_loads(el.w, medium)
-    xs = np.array(xi, dtype=float)
-    xs[:, :2] *= fl
-    p, u, t = el.p * fl, el.u * fl, el.t
+    first = items[0][0]
+    robot, medium, solver, step = first.robot, first.medium, first.solver, first.step
+    T = first.theta.shape[-2]
+    Jt = np.stack([np.asarray(J, dtype=float) for _, _, J, _ in items], axis=1)  # (P, K, T, N)
+    dJt = np.stack([np.asarray(dJ, dtype=float) for _, _, _, dJ in items], axis=1)
+    P = Jt.shape[0]
+    th = np.stack([c.theta[k] for c, k, _, _ in items])[None]
+    dth = np.stack([c.dtheta[k] for c, k, _, _ in items])[None]
     # Geometry: central differences of the elements along each parameter's direction (smooth at
-    # the scale of the shape, so accurate to step^2).
-    sh = body_elements(theta[None] + step * np.concatenate([theta_jac, -theta_jac]),
-                       dtheta[None] + step * np.concatenate([dtheta_jac, -dtheta_jac]),
+    # the scale of the shape, so accurate to step^2), every item's shifted shapes in one call.
+    sh = body_elements(th + step * np.concatenate([Jt, -Jt]), dth + step * np.concatenate([dJt, -dJt]),
                        robot, n_quad=solver.n_quad, frame=solver.frame)
-    dp, du = fl * (sh.p[:P] - sh.p[P:]) / (2 * step), fl * (sh.u[:P] - sh.u[P:]) / (2 * step)
-    dt = (sh.t[:P] - sh.t[P:]) / (2 * step)
+    xi, xs, p, u, t, w, dp, du, dt = _in_solver_units(items, sh, P, step, medium)
     speed, _ = problem_scales(p, u, w)
     still = speed <= 0.0  # steps without shape change: xi = 0, no derivative
     eps = _law_schedule(medium, solver)[0][-1]
@@ -324,19 +368,43 @@ def _implicit_gradient(theta, dtheta, theta_jac, dtheta_jac, xi, el, robot, medi
                - medium.forces(v, t, w, smooth=(eps * speed * (1 - rel))[..., None])) / (2 * rel)
     if have_numba():
         from ._gradient_kernel import wrench_derivatives
-        dR = np.empty((P, T, 3))
+        dR = np.empty((P, len(xs), 3))
         c = np.ascontiguousarray
         wrench_derivatives(c(xs), c(p), c(u), c(t), c(F), c(dFdv), c(dF_dlog), c(dp), c(du), c(dt),
                            c(speed), c(still), c(w), dR)
     else:
         dR = _wrench_derivatives(xs, p, u, t, v, w, F, dFdv, dF_dlog, dp, du, dt, speed, still)
-    J = wrench_jacobian(dFdv, p)  # (T, 3, 3)
+    J = wrench_jacobian(dFdv, p)  # (K T, 3, 3)
     still |= np.all(xi == 0.0, -1)
     J[still] = np.eye(3)
     lam = np.linalg.solve(np.swapaxes(J, -1, -2),
-                          np.broadcast_to(np.array([0.0, 0.0, 1.0]), (T, 3))[..., None])[..., 0]
+                          np.broadcast_to(np.array([0.0, 0.0, 1.0]), (len(xs), 3))[..., None])[..., 0]
     dR[:, still] = 0.0
-    return -(2 * np.pi / T) * np.einsum("ptk,tk->p", dR, lam)
+    return [-(2 * np.pi / T) * np.einsum("ptk,tk->p", np.ascontiguousarray(dR[:, i * T:(i + 1) * T]),
+                                         lam[i * T:(i + 1) * T]) for i in range(len(items))]
+
+
+def _in_solver_units(items, sh, P: int, step: float, medium):
+    """The items' solutions, elements and elements' derivatives along the P directions (from the
+    shifted shapes ``sh``), in the solver's dimensionless units (:mod:`.scaling`), per gait: the
+    same exact power-of-two factors for the solution and for every shifted shape, so only the
+    units change, not the root. Steps of all items in a row: (K T, ...) and (P, K T, ...)."""
+    from .scaling import scale_loads
+    pk = np.stack([c.el.p[k] for c, k, _, _ in items])  # (K, T, E, 2)
+    K, T, E = pk.shape[:3]
+    fl = np.array([power_of_two_inverse(np.max(np.abs(q))) if q.size else 1.0 for q in pk])
+    xi = np.stack([c.bv.xi[k] for c, k, _, _ in items])  # (K, T, 3)
+    xs = np.array(xi, dtype=float)
+    xs[..., :2] *= fl[:, None, None]
+    f4 = fl[:, None, None, None]
+    p = (pk * f4).reshape(K * T, E, 2)
+    u = (np.stack([c.el.u[k] for c, k, _, _ in items]) * f4).reshape(K * T, E, 2)
+    t = np.stack([c.el.t[k] for c, k, _, _ in items]).reshape(K * T, E, 2)
+    w = np.stack([scale_loads(c.el.w[k], medium) for c, k, _, _ in items]).reshape(K * T, E)
+    dp, du = ((fl[None, :, None, None, None] * (a[:P] - a[P:]) / (2 * step)).reshape(P, K * T, E, 2)
+              for a in (sh.p, sh.u))
+    dt = ((sh.t[:P] - sh.t[P:]) / (2 * step)).reshape(P, K * T, E, 2)
+    return xi.reshape(K * T, 3), xs.reshape(K * T, 3), p, u, t, w, dp, du, dt
 
 
 def _wrench_derivatives(xs, p, u, t, v, w, F, dFdv, dF_dlog, dp, du, dt, speed, still):
