@@ -133,3 +133,26 @@ def test_the_implicit_path_batched_and_in_lockstep_is_the_same(monkeypatch):
         assert (many[k][0], many[k][1]) == (rot, ok) and np.array_equal(grads[k], g())
     jobs = [LocalJob(pr, tuple(map(float, x)), s, max_iter=3, screen=True) for x, s in zip(X, (1.0, -1.0, 1.0))]
     assert [_strip(r) for r in lockstep.run_screens(jobs)] == [_strip(r) for r in (run_local(j) for j in jobs)]
+
+
+def test_a_changed_scipy_kernel_falls_back_to_the_runs_alone(monkeypatch):
+    """The lockstep drives scipy's private SLSQP kernel; a scipy whose kernel takes other steps, or
+    has another interface, is found out by the once-per-process check and the screens run alone."""
+    real = lockstep._slsqp_kernel
+    assert real is None or lockstep.available(problem())
+
+    def drifted(state, fx, g, *rest):  # the same kernel seeing another gradient: another path
+        return real(state, fx, 1.3 * g, *rest)
+
+    def broken(*args):
+        raise TypeError("slsqp() takes 12 positional arguments")
+
+    try:
+        for kernel in (drifted, broken):
+            monkeypatch.setattr(lockstep, "_slsqp_kernel", kernel)
+            lockstep._kernel_agrees.cache_clear()
+            assert not lockstep.available(problem())
+    finally:
+        monkeypatch.undo()
+        lockstep._kernel_agrees.cache_clear()
+    assert lockstep.available(problem()) == (real is not None)

@@ -1,12 +1,14 @@
 """Derivatives of the design problem, computed when asked for and batched across points.
 
-The objective's exact gradient (:class:`ExactGradient`, the implicit-function gradient of
-:func:`omegaturn.quasistatic.gradient.cycle_gradients` for isotropic Coulomb friction) and the
-constraints' Jacobian (:class:`_ConstraintJacobian`: the joint-limit margin through the family's
-angle Jacobian, the clearance by the chain rule through :func:`clearance_gradient`) of one point
-each; :func:`constraint_jacobians` and ``cycle_gradients`` take several points' at once (one
-compiled call for the batch, shape by shape, so each point's numbers are those it has alone), which
-is what the lockstep screens (:mod:`.lockstep`) use.
+The objective's gradient of one point (:class:`LaterGradient`: :class:`ExactGradient`, the
+closed-form implicit-function gradient of isotropic Coulomb friction,
+:func:`omegaturn.quasistatic.gradient.cycle_gradients`, and :class:`ImplicitGradient`, the
+implicit one of any law on the body's elements, :func:`~omegaturn.quasistatic.gradient.implicit_gradients`)
+and the constraints' Jacobian (:class:`_ConstraintJacobian`: the joint-limit margin through the
+family's angle Jacobian, the clearance by the chain rule through :func:`clearance_gradient`);
+:meth:`LaterGradient.gradients` and :func:`constraint_jacobians` take several points' at once
+(one compiled call for the batch, point by point and shape by shape inside, so each point's
+numbers are those it has alone), which is what the lockstep screens (:mod:`.lockstep`) use.
 """
 
 from __future__ import annotations
@@ -18,10 +20,13 @@ from ..quasistatic.gradient import cycle_gradients, implicit_gradients
 from ..robot import Robot
 from ._clearance_grad import clearance_and_gradient
 
-__all__ = ["LaterGradient", "ExactGradient", "ImplicitGradient", "clearance_gradient", "constraint_jacobians", "CLEARANCE_FD_STEP"]
+__all__ = ["LaterGradient", "ExactGradient", "ImplicitGradient", "clearance_gradient", "constraint_jacobians",
+           "CLEARANCE_FD_STEP"]
 
 #: Step (rad) of the central differences of the clearance in joint space (geometry only).
 CLEARANCE_FD_STEP = 1e-7
+
+
 def clearance_gradient(th, robot: Robot) -> np.ndarray:
     """d clearance / d theta (M, N) of shapes ``th`` (M, N): exact (:mod:`._clearance_grad`), central
     differences (step ``CLEARANCE_FD_STEP``) where the closest pair penetrates.
@@ -88,8 +93,8 @@ class LaterGradient:
 
 
 class ExactGradient(LaterGradient):
-    """The exact path's (isotropic Coulomb on the links): :func:`~omegaturn.quasistatic.gradient.cycle_gradients`
-    of a :class:`~omegaturn.quasistatic.gradient.SolvedCycles` gait.
+    """The exact path's (isotropic Coulomb on the links):
+    :func:`~omegaturn.quasistatic.gradient.cycle_gradients` of a :class:`~omegaturn.quasistatic.gradient.SolvedCycles` gait.
 
     Parameters
     ----------
@@ -106,8 +111,8 @@ class ExactGradient(LaterGradient):
 
 
 class ImplicitGradient(LaterGradient):
-    """The implicit path's (any law solved on the body's elements): :func:`~omegaturn.quasistatic.gradient.implicit_gradients`
-    of an :class:`~omegaturn.quasistatic.gradient.ImplicitCycles` gait.
+    """The implicit path's (any law solved on the body's elements):
+    :func:`~omegaturn.quasistatic.gradient.implicit_gradients` of an :class:`~omegaturn.quasistatic.gradient.ImplicitCycles` gait.
 
     Parameters
     ----------

@@ -17,11 +17,15 @@ The implicit-function gradients are batched: the exact one of isotropic Coulomb 
 links, and the implicit one of every other law on the body's elements (granular RFT, viscous,
 anisotropic Coulomb: their balances solved for the batch in one call too). :func:`available` says
 whether a problem can run here; the search falls back to one run at a time otherwise (screens
-with differences of the simulator, or a scipy without the reverse-communication kernel).
+with differences of the simulator, or a scipy without the reverse-communication kernel). The
+kernel is scipy's private interface, so once per process :func:`_kernel_agrees` drives it through
+a small constrained problem beside ``scipy.optimize.minimize`` and uses it only if both take
+exactly the same steps.
 """
 
 from __future__ import annotations
 
+import functools
 import time
 
 import numpy as np
@@ -60,14 +64,64 @@ def available(problem: Problem) -> bool:
     problem : Problem
         The (screening) problem.
     """
-    return _slsqp_kernel is not None and problem.gradient_path in ("exact", "implicit")
+    return problem.gradient_path in ("exact", "implicit") and _kernel_agrees()
+
+
+class _Quadratic:
+    """A small problem in :class:`.local.Evaluations`' form (for :func:`_kernel_agrees`): maximize
+    ``-(x - a)^2`` over a box, under one linear and one quadratic inequality, from outside the
+    optimum (a few iterations, line searches and an active constraint)."""
+
+    def __init__(self):
+        self.problem = self
+        self.bounds = np.array([[-2.0, 2.0], [-2.0, 2.0], [-1.0, 3.0]])
+        self.optimizer = self
+        self.ftol = 1e-10
+
+    def point(self, x):
+        x = np.asarray(x, dtype=float)
+        a = np.array([1.5, -0.7, 2.5])
+        return -float(((x - a) ** 2).sum()), np.array([1.0 - x[0] - x[2], 4.0 - (x ** 2).sum()])
+
+    def stencil(self, x):
+        x = np.asarray(x, dtype=float)
+        a = np.array([1.5, -0.7, 2.5])
+        return -2.0 * (x - a), np.array([[-1.0, 0.0, -1.0], -2.0 * x])
+
+
+@functools.lru_cache(maxsize=1)
+def _kernel_agrees() -> bool:
+    """Whether scipy's reverse-communication SLSQP kernel is there and :func:`_solve` driving it
+    takes, on :class:`_Quadratic`, exactly the steps ``scipy.optimize.minimize`` takes (checked
+    once per process: a scipy whose private kernel changed gets the runs one at a time)."""
+    if _slsqp_kernel is None:
+        return False
+    from scipy.optimize import minimize
+    q, x0 = _Quadratic(), np.array([-1.0, 1.0, 0.0])
+    trace, gen = [], None
+    try:
+        gen = _solve(q, x0, 30, trace)
+        while True:
+            next(gen)
+    except StopIteration as stop:
+        mode, nit = stop.value
+    except Exception:  # noqa: BLE001 - any change of the private kernel's interface: not usable
+        return False
+    ref_trace = []
+    ref = minimize(lambda x: -q.point(x)[0], x0, jac=lambda x: -q.stencil(x)[0], method="SLSQP",
+                   bounds=q.bounds, constraints=[{"type": "ineq", "fun": lambda x: q.point(x)[1],
+                                                  "jac": lambda x: q.stencil(x)[1]}],
+                   callback=lambda xk: ref_trace.append(float(np.degrees(q.point(xk)[0]))),
+                   options={"maxiter": 30, "ftol": q.ftol})
+    return (mode, nit) == (int(ref.status), int(ref.nit)) and trace == ref_trace and nit > 1
 
 
 def _solve(ev: Evaluations, x0, max_iter: int, trace: list):
     """One SLSQP solve as ``scipy.optimize.minimize(method="SLSQP")`` with :func:`.local._slsqp`'s
-    functions runs it, as a generator: it yields each point (a copy) whose value, and then whose
-    gradient, it is about to ask ``ev`` for (``(VALUE or GRADIENT, x)``), and returns (exit mode, iterations). Raises Failure
-    where ``ev`` does."""
+    functions runs it (``_minimize_slsqp``'s loop, bounds finite, inequality constraints only), as
+    a generator: it yields ``(VALUE or GRADIENT, x)`` (a copy of ``x``) before it asks ``ev`` for
+    that point's value or gradient, and returns (exit mode, iterations). Raises Failure where
+    ``ev`` does."""
     problem = ev.problem
     bounds = problem.bounds
     xl, xu = bounds[:, 0].astype(float), bounds[:, 1].astype(float)
@@ -81,7 +135,7 @@ def _solve(ev: Evaluations, x0, max_iter: int, trace: list):
              "inconsistent": 0, "reset": 0, "iter": 0, "itermax": int(max_iter), "line": 0, "m": m,
              "meq": 0, "mode": 0, "n": n}
     indices = np.zeros([max(m + 2 * n + 2, 1)], dtype=np.int32)
-    size = n * (n + 1) // 2 + 3 * m * n - (m + 5 * n + 7) * 0 + 9 * m + 8 * n * n + 35 * n + 28
+    size = n * (n + 1) // 2 + 3 * m * n + 9 * m + 8 * n * n + 35 * n + 28  # scipy's workspace, no equalities
     buffer = np.zeros(max(size + (2 * n * (n + 1) if m == 0 else 0), 1), dtype=np.float64)
     fx = -ev.point(x)[0]
     yield GRADIENT, x.copy()
@@ -153,7 +207,8 @@ def _gradients(pending) -> None:
 
 def run_screens(jobs) -> list:
     """Run screening :class:`.local.LocalJob` s (``screen=True``, one problem with :func:`available`)
-    in lockstep, with one BLAS thread; the records of :func:`.local.run_local`, in order.
+    in lockstep, with one BLAS thread; the records of :func:`.local.run_local`, in order (each
+    record's ``time_s`` is the batch's time over its number of runs).
 
     Parameters
     ----------
@@ -166,6 +221,8 @@ def run_screens(jobs) -> list:
 
 def _run_screens(jobs: list) -> list:
     t0 = time.perf_counter()
+    if any(job.problem != jobs[0].problem or not job.screen for job in jobs):
+        raise ValueError("run_screens: expected screening jobs of one problem")
     runs = []
     for job in jobs:
         x0 = np.asarray(job.x0, dtype=float)

@@ -313,8 +313,8 @@ class ImplicitCycles:
         self.converged = np.array([bool(np.all(c)) for c in self.bv.converged])
 
 
-#: Gaits per pass of :func:`implicit_gradients` (a pass's arrays grow with it: at 4 gaits of 32
-#: steps they stay within a few megabytes; 48 at once spent more time moving memory than it saved).
+#: Gaits per pass of :func:`implicit_gradients` (a pass's arrays grow with it; 48 granular gaits of
+#: 32 steps took 0.086 s in passes of 4, 0.147 s of 8, 0.120 s in one pass, 0.095 s one at a time).
 IMPLICIT_CHUNK = 4
 
 
