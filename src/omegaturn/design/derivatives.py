@@ -1,12 +1,12 @@
 """Derivatives of the design problem, computed when asked for and batched across points.
 
-The objective's gradient of one point (:class:`LaterGradient`: :class:`ExactGradient`, the
-closed-form implicit-function gradient of isotropic Coulomb friction,
-:func:`omegaturn.quasistatic.gradient.cycle_gradients`, and :class:`ImplicitGradient`, the
-implicit one of any law on the body's elements, :func:`~omegaturn.quasistatic.gradient.implicit_gradients`)
+The objective's gradient of one point (:class:`LaterGradient`: the closed-form implicit-function
+gradient of isotropic Coulomb friction, :func:`omegaturn.quasistatic.gradient.cycle_gradients`,
+or the implicit one of any law on the body's elements,
+:func:`~omegaturn.quasistatic.gradient.implicit_gradients`)
 and the constraints' Jacobian (:class:`_ConstraintJacobian`: the joint-limit margin through the
 family's angle Jacobian, the clearance by the chain rule through :func:`clearance_gradient`);
-:meth:`LaterGradient.gradients` and :func:`constraint_jacobians` take several points' at once
+:func:`constraint_jacobians` and the batches' ``gradients`` take several points' at once
 (one compiled call for the batch, point by point and shape by shape inside, so each point's
 numbers are those it has alone), which is what the lockstep screens (:mod:`.lockstep`) use.
 """
@@ -16,12 +16,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..geometry.feasibility import clearance
-from ..quasistatic.gradient import cycle_gradients, implicit_gradients
 from ..robot import Robot
 from ._clearance_grad import clearance_and_gradient
 
-__all__ = ["LaterGradient", "ExactGradient", "ImplicitGradient", "clearance_gradient", "constraint_jacobians",
-           "CLEARANCE_FD_STEP"]
+__all__ = ["LaterGradient", "clearance_gradient", "constraint_jacobians", "CLEARANCE_FD_STEP"]
 
 #: Step (rad) of the central differences of the clearance in joint space (geometry only).
 CLEARANCE_FD_STEP = 1e-7
@@ -57,8 +55,10 @@ def _binding_joint(theta, robot: Robot) -> np.ndarray:
 
 
 class LaterGradient:
-    """The rotation's gradient at one solved gait, computed when called: ``batch([item])[0]``, where
-    ``batch`` takes several gaits' items at once (:meth:`gradients`).
+    """The rotation's gradient at one solved gait, computed when called: the ``gradients`` of its
+    batch's class (:meth:`~omegaturn.quasistatic.gradient.SolvedCycles.gradients`, the exact
+    path's; :meth:`~omegaturn.quasistatic.gradient.ImplicitCycles.gradients`, the implicit
+    path's), which also takes several gaits' ``item`` s at once.
 
     Parameters
     ----------
@@ -71,61 +71,17 @@ class LaterGradient:
     """
 
     __slots__ = ("item",)
-    batch = staticmethod(cycle_gradients)
 
     def __init__(self, cycles, k, theta_jac, dtheta_jac):
         self.item = (cycles, k, theta_jac, dtheta_jac)
 
+    @property
+    def kind(self) -> type:
+        """The class of the gait's solved batch (whose ``gradients`` computes this one)."""
+        return type(self.item[0])
+
     def __call__(self) -> np.ndarray:
-        return self.batch([self.item])[0]
-
-    @classmethod
-    def gradients(cls, later) -> list:
-        """The gradients (P,) of several gaits of this kind in one pass of the kernels (each
-        gait's numbers those it has alone).
-
-        Parameters
-        ----------
-        later : sequence of LaterGradient
-            Of this class.
-        """
-        return cls.batch([g.item for g in later])
-
-
-class ExactGradient(LaterGradient):
-    """The exact path's (isotropic Coulomb on the links):
-    :func:`~omegaturn.quasistatic.gradient.cycle_gradients` of a :class:`~omegaturn.quasistatic.gradient.SolvedCycles` gait.
-
-    Parameters
-    ----------
-    cycles : SolvedCycles
-        The solved batch the gait belongs to.
-    k : int
-        The gait's index in it.
-    theta_jac, dtheta_jac : ndarray, shape (P, T, N)
-        Its angles' and rates' derivatives with respect to the P parameters.
-    """
-
-    __slots__ = ()
-    batch = staticmethod(cycle_gradients)
-
-
-class ImplicitGradient(LaterGradient):
-    """The implicit path's (any law solved on the body's elements):
-    :func:`~omegaturn.quasistatic.gradient.implicit_gradients` of an :class:`~omegaturn.quasistatic.gradient.ImplicitCycles` gait.
-
-    Parameters
-    ----------
-    cycles : ImplicitCycles
-        The solved batch the gait belongs to.
-    k : int
-        The gait's index in it.
-    theta_jac, dtheta_jac : ndarray, shape (P, T, N)
-        Its angles' and rates' derivatives with respect to the P parameters.
-    """
-
-    __slots__ = ()
-    batch = staticmethod(implicit_gradients)
+        return self.kind.gradients([self.item])[0]
 
 
 class _ConstraintJacobian:
@@ -161,13 +117,13 @@ def constraint_jacobians(jacobians) -> list:
                                           np.stack([np.concatenate([jc.args[4], jc.args[5]]) for jc in jacobians]))
     parts = []
     for jc, J in zip(jacobians, Js):
-        problem, x, tau, theta, kj, kc, cc, far = jc.args
+        _, _, _, theta, kj, kc, cc, far = jc.args
         Jj, Jc = J[:, :len(kj)], J[:, len(kj):]
         i = _binding_joint(theta[kj], problem.robot)
         gj = -np.sign(theta[kj, i])[:, None] * Jj[:, np.arange(len(kj)), i].T  # (W+E, D)
         near = np.ones(len(kc), dtype=bool) if far is None else cc <= far
         parts.append((Jc, gj, near, theta[kc[near]]))
-    robot = jacobians[0].args[0].robot
+    robot = problem.robot
     dc = clearance_gradient(np.concatenate([p[3] for p in parts]), robot)  # (sum M, N)
     out, at = [], 0
     for Jc, gj, near, th in parts:

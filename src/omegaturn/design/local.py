@@ -152,7 +152,7 @@ class Evaluations:
             try:
                 rot, ok, g = problem.rotation_and_gradient_later(x, self.tally)
                 if not ok:
-                    raise Failure(f"force balance did not converge at a candidate (x = {np.round(x, 4).tolist()})")
+                    raise Failure.unconverged(x)
             except Failure as e:
                 self.fail(x, e)
                 raise
@@ -163,7 +163,7 @@ class Evaluations:
             c = problem.constraints(gs, self.tau)[0]
             rot, ok = problem.rotation(gs, self.tally)
             if not ok[0]:
-                raise Failure(f"force balance did not converge at a candidate (x = {np.round(x, 4).tolist()})")
+                raise Failure.unconverged(x)
             f = self.sign * float(rot[0])
             self.cache[key] = (f, c)
             if c.min() >= 0 and f > self.best["f"]:

@@ -31,7 +31,7 @@ import time
 import numpy as np
 
 from .._threads import one_blas_thread
-from .derivatives import ExactGradient, ImplicitGradient, constraint_jacobians
+from .derivatives import constraint_jacobians
 from .local import Evaluations, screen_record
 from .problem import FAR_CLEARANCE, Failure, Problem, Tally
 
@@ -127,7 +127,7 @@ def _solve(ev: Evaluations, x0, max_iter: int, trace: list):
     xl, xu = bounds[:, 0].astype(float), bounds[:, 1].astype(float)
     yield VALUE, np.array(x0, dtype=float)
     ev.point(x0)
-    x = np.clip(np.clip(np.asarray(x0, dtype=float), xl, xu), xl, xu)  # local._slsqp's, then scipy's
+    x = np.clip(np.asarray(x0, dtype=float), xl, xu)  # local._slsqp's clip (scipy's own then changes nothing)
     yield VALUE, x.copy()
     m, n = len(ev.point(x)[1]), len(x)
     state = {"acc": problem.optimizer.ftol, "alpha": 0.0, "f0": 0.0, "gs": 0.0, "h1": 0.0, "h2": 0.0,
@@ -179,7 +179,7 @@ def _evaluate(pending) -> None:
             if isinstance(r, Failure):
                 ev.fail(x, r)
             elif not r[1]:
-                ev.fail(x, Failure(f"force balance did not converge at a candidate (x = {np.round(x, 4).tolist()})"))
+                ev.fail(x, Failure.unconverged(x))
             else:
                 good.append((ev, x, r))
         by_tau: dict[bytes, list] = {}
@@ -192,17 +192,16 @@ def _evaluate(pending) -> None:
 
 
 def _gradients(pending) -> None:
-    """The gradients and constraint Jacobians the runs at ``pending`` ask for next, each kind in
-    one pass of the kernels (:meth:`.derivatives.LaterGradient.gradients`: the exact path's and
-    the implicit path's)."""
-    want = [(ev, x, ev.gradient_later(x)) for ev, x in pending.items()]
-    for kind in (ExactGradient, ImplicitGradient):
-        these = [(ev, x, gl) for ev, x, gl in want if gl is not None and type(gl[0]) is kind]
-        if these:
-            gs = kind.gradients([gl[0] for _, _, gl in these])
-            Js = constraint_jacobians([gl[1] for _, _, gl in these])
-            for (ev, x, _), g, J in zip(these, gs, Js):
-                ev.store_gradient(x, g, J)
+    """The gradients and constraint Jacobians the runs at ``pending`` ask for next, in one pass
+    of the kernels per kind of batch (the exact path's ``SolvedCycles.gradients``, the implicit
+    path's ``ImplicitCycles.gradients``)."""
+    want = [(ev, x, gl) for ev, x in pending.items() if (gl := ev.gradient_later(x)) is not None]
+    for kind in dict.fromkeys(gl[0].kind for _, _, gl in want):
+        these = [(ev, x, gl) for ev, x, gl in want if gl[0].kind is kind]
+        gs = kind.gradients([gl[0].item for _, _, gl in these])
+        Js = constraint_jacobians([gl[1] for _, _, gl in these])
+        for (ev, x, _), g, J in zip(these, gs, Js):
+            ev.store_gradient(x, g, J)
 
 
 def run_screens(jobs) -> list:

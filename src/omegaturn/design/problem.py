@@ -29,7 +29,7 @@ from ..media import ForceLaw
 from ..quasistatic import SolverSettings, rotation_per_cycle
 from ..quasistatic.gradient import ImplicitCycles, SolvedCycles, has_exact_gradient, has_implicit_gradient
 from ..robot import Robot, joint_limit_margin
-from .derivatives import ExactGradient, ImplicitGradient, _ConstraintJacobian, clearance_gradient
+from .derivatives import LaterGradient, _ConstraintJacobian, clearance_gradient
 from .parameters import GaitFamily
 from .settings import OptimizeSettings
 
@@ -56,6 +56,17 @@ def _grid(n: int, midpoints: bool) -> np.ndarray:
 
 class Failure(RuntimeError):
     """A force balance did not converge (or a gait could not be built) at a point we needed."""
+
+    @classmethod
+    def unconverged(cls, x) -> "Failure":
+        """The failure of a candidate ``x`` whose force balance did not converge.
+
+        Parameters
+        ----------
+        x : array_like, shape (D,)
+            The candidate.
+        """
+        return cls(f"force balance did not converge at a candidate (x = {np.round(x, 4).tolist()})")
 
 
 class Tally:
@@ -313,9 +324,8 @@ class Problem:
         (rotation, convergence, gradient callable), or the :class:`Failure` it raised. The exact
         path solves the gaits in one call of the compiled kernel (each gait on its own: the same
         numbers as one by one), the implicit path in one call of the balance, and their gradient
-        callables are :class:`~.derivatives.ExactGradient` and :class:`~.derivatives.ImplicitGradient`,
-        whose items :func:`~omegaturn.quasistatic.gradient.cycle_gradients` and
-        :func:`~omegaturn.quasistatic.gradient.implicit_gradients` also take together.
+        callables are :class:`~.derivatives.LaterGradient` s, whose items their batch's class
+        also takes together (``SolvedCycles.gradients``, ``ImplicitCycles.gradients``).
 
         Parameters
         ----------
@@ -339,11 +349,11 @@ class Problem:
             return out
         th, dth, J, dJ = self.family.angle_jacobian_batch([out[i] for i in todo], _grid(self.solver.n_steps, True))
         if self.gradient_path == "implicit":
-            cycles, grad = ImplicitCycles(th, dth, self.robot, self.medium, self.solver), ImplicitGradient
+            cycles = ImplicitCycles(th, dth, self.robot, self.medium, self.solver)
         else:
-            cycles, grad = SolvedCycles(th, dth, self.robot, self.solver), ExactGradient
+            cycles = SolvedCycles(th, dth, self.robot, self.solver)
         for k, i in enumerate(todo):
-            out[i] = (float(cycles.rotation[k]), bool(cycles.converged[k]), grad(cycles, k, J[k], dJ[k]))
+            out[i] = (float(cycles.rotation[k]), bool(cycles.converged[k]), LaterGradient(cycles, k, J[k], dJ[k]))
         return out
 
     def rotation(self, gaits, tally: Tally) -> tuple[np.ndarray, np.ndarray]:

@@ -171,6 +171,17 @@ class SolvedCycles:
         self.rotation = np.array([float(self.xi[k, :, 2].sum() * h) for k in range(len(theta))])
         self.converged = np.array([bool(np.all(r <= solver.tol)) for r in res])
 
+    @staticmethod
+    def gradients(items) -> list:
+        """:func:`cycle_gradients` (the gradients of several items of this kind at once).
+
+        Parameters
+        ----------
+        items : sequence of (SolvedCycles, k, theta_jac, dtheta_jac)
+            As :func:`cycle_gradients` takes them.
+        """
+        return cycle_gradients(items)
+
 
 def cycle_gradients(items) -> list:
     """Exact gradients of several solved cycles in one pass of the compiled kernels.
@@ -311,6 +322,17 @@ class ImplicitCycles:
         h = 2 * np.pi / theta.shape[-2]
         self.rotation = np.array([float(self.bv.xi[k, :, 2].sum() * h) for k in range(len(theta))])
         self.converged = np.array([bool(np.all(c)) for c in self.bv.converged])
+
+    @staticmethod
+    def gradients(items) -> list:
+        """:func:`implicit_gradients` (the gradients of several items of this kind at once).
+
+        Parameters
+        ----------
+        items : sequence of (ImplicitCycles, k, theta_jac, dtheta_jac)
+            As :func:`implicit_gradients` takes them.
+        """
+        return implicit_gradients(items)
 
 
 #: Gaits per pass of :func:`implicit_gradients` (a pass's arrays grow with it; 48 granular gaits of
