@@ -6,7 +6,10 @@ Prints
 * the wall time of one 3-cycle trial (10 s period), and trials per minute with 1 process and with
   all cores (their ratio is the parallel speed-up);
 * the projected time of the whole peg-board study (5 spacings x 2 modes x 10 trials; target
-  < 15 min on 2 cores).
+  < 15 min on 2 cores);
+* the time to build one trial's scene per environment (``build_scene``: one ``MjSpec.compile``
+  since the keyframe is written after it), against the compile a second build used to need,
+  measured in the same run.
 
 ``--quick`` uses 1-cycle trials and fewer of them.
 """
@@ -20,7 +23,7 @@ import time
 from omegaturn.control import AdmittanceSettings
 from omegaturn.gaits import TwoWave
 from omegaturn.robot import Robot
-from omegaturn.sim import FlatGround, PegBoard, SimSettings, flat_baseline, run_trial, run_trials
+from omegaturn.sim import FlatGround, PegBoard, RockPile, SimSettings, build_scene, flat_baseline, run_trial, run_trials
 from omegaturn.sim.runner import OPEN_LOOP, default_workers
 
 D = math.pi / 180
@@ -62,6 +65,24 @@ def main():
     study = 5 * 2 * 10 * (3 / cycles)
     print(f"projected peg-board study (100 trials of 3 cycles) on {w} core(s): {study / rates[w]:.1f} min "
           f"(target < 15 min on 2 cores)")
+    _scene_builds(robot)
+
+
+def _scene_builds(robot, repeat: int = 5):
+    """Best-of-``repeat`` wall time of build_scene and of one more compile of its spec, per environment."""
+    print(f"{'scene':<28}{'build_scene ms':>16}{'one compile ms':>16}{'compile / build':>17}")
+    for name, env in (("flat", FlatGround()), ("peg board 0.2 BL", PegBoard(spacing_bl=0.2)),
+                      ("rock pile", RockPile())):
+        build_scene(OMEGA, robot, env, seed=1)  # the pile is poured once per process (not timed)
+        tb, tc = [], []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            sc = build_scene(OMEGA, robot, env, seed=1)
+            t1 = time.perf_counter()
+            sc.spec.compile()
+            tb.append(t1 - t0)
+            tc.append(time.perf_counter() - t1)
+        print(f"{name:<28}{min(tb) * 1e3:>16.1f}{min(tc) * 1e3:>16.1f}{min(tc) / min(tb):>17.2f}")
 
 
 if __name__ == "__main__":

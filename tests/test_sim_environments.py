@@ -32,6 +32,24 @@ def test_every_environment_builds_deterministically(name):
     assert env.describe()["name"] == name
 
 
+
+@pytest.mark.parametrize("name", ["flat", "pegboard", "rockpile"])
+def test_start_keyframe_written_after_the_one_compile_is_the_specs(name):
+    """build_scene compiles once and writes the start keyframe into the compiled model and the
+    spec afterwards: compiling the spec again gives the same keyframe and the same model arrays
+    (so the saved MJCF and a viewer's reset start where the trial starts), and the data is at it."""
+    a = build_scene(GAIT, Robot(), get_environment(name), seed=2)
+    m2 = a.spec.compile()
+    k = a.model.key("start").id
+    assert a.model.nkey == m2.nkey == 1
+    np.testing.assert_array_equal(a.model.key_qpos, m2.key_qpos)
+    np.testing.assert_array_equal(a.model.key_ctrl, m2.key_ctrl)
+    for field in ("body_mass", "body_inertia", "geom_size", "geom_pos", "qpos0", "actuator_gainprm"):
+        np.testing.assert_array_equal(getattr(a.model, field), getattr(m2, field), err_msg=field)
+    np.testing.assert_array_equal(a.data.qpos, a.model.key_qpos[k])
+    np.testing.assert_array_equal(a.data.ctrl, a.model.key_ctrl[k])
+    assert not np.array_equal(a.model.key_qpos[k], a.model.qpos0)  # a real start pose, not the default
+
 def test_unknown_environment_and_parameter():
     with pytest.raises(InputError, match="env"):
         get_environment("swamp")

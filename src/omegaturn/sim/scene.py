@@ -186,14 +186,20 @@ def build_scene(gait: Gait, robot: Robot, environment: Environment = FlatGround(
     nominal = nominal_gait(gait, control)
     theta0 = np.clip(nominal.angles(np.asarray(0.0)), -robot.limits, robot.limits)
     layout = environment.build(spec, robot, theta0, rng, model)
+    # One compile: the keyframe is declared first (MuJoCo fills it with qpos0) and its values,
+    # which need the compiled joint addresses, are written into the compiled model and the spec
+    # afterwards (the spec's, for to_xml and any later compile). A second compile with the values
+    # gave the same model; it took a quarter of a rock-pile scene's build.
+    key = spec.add_key(name="start")
     m = spec.compile()
     qpos = start_qpos(m, names, robot, theta0, x=layout.start_xy[0], y=layout.start_xy[1],
                       heading=layout.start_heading, z=layout.start_z)
     ctrl = np.zeros(m.nu)
     for jn, th in zip(names.yaw_joints, theta0):
         ctrl[m.actuator(f"servo_{jn}").id] = th
-    spec.add_key(name="start", qpos=qpos.tolist(), ctrl=ctrl.tolist())
-    m = spec.compile()
+    key.qpos, key.ctrl = qpos.tolist(), ctrl.tolist()
+    kid = m.key("start").id
+    m.key_qpos[kid], m.key_ctrl[kid] = qpos, ctrl
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, m.key("start").id)
     mujoco.mj_forward(m, d)
