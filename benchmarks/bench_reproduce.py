@@ -10,6 +10,9 @@ Targets (issue 12, tightened from issue 4's 10 and 2 minutes): under 2 minutes i
 misses them; so is the CPU time of one N = 8 optimization, the yardstick of the machine's speed,
 which on the shared development machine varied by up to half between runs hours apart: the same
 tree took 207 s and 307 s). Also
+prints, for the first run, where the CPU went: each kind of job's count and CPU seconds, and how
+long 0, 1 or 2+ jobs were running (if the cores are busy nearly all the time, the run is bound by
+its jobs' CPU, not by scheduling, and only cheaper jobs make it faster). Also
 prints the time of a cached rerun (should be seconds: every reused quasi-static row is simulated
 again to check it, about a millisecond each), as a ratio against the first run.
 """
@@ -22,6 +25,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import omegaturn._jobs as _jobs
 from omegaturn.report import write_report
 from omegaturn.studies.reproduce import reproduce
 
@@ -38,6 +42,62 @@ def _reference_cpu_s() -> float:
     t = time.process_time()
     optimize_two_wave(robot, k_f=1.5, k_o=1.0, seed=0)
     return time.process_time() - t
+
+
+_TRACE = {"path": None, "orig": _jobs._indexed}
+
+
+def _traced(item):
+    """The pool's per-job wrapper, timed: one JSON line per job (module level: the pool pickles it
+    by name, and the forked workers have this module)."""
+    import json
+    t0, c0 = time.time(), time.process_time()
+    out = _TRACE["orig"](item)
+    with open(_TRACE["path"], "a") as f:
+        f.write(json.dumps({"fn": f"{item[0].__module__}.{item[0].__qualname__}", "t0": t0, "t1": time.time(),
+                            "cpu": time.process_time() - c0}) + "\n")
+    return out
+
+
+class _JobTrace:
+    """Records every pool job's function, start, end and CPU seconds (the workers append one JSON
+    line each to a file; they are forked after the patch, so they run :func:`_traced`)."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def __enter__(self):
+        self.path.write_text("")
+        _TRACE["path"] = str(self.path)
+        _jobs._indexed = _traced
+        self.start = time.time()
+        return self
+
+    def __exit__(self, *exc):
+        _jobs._indexed = _TRACE["orig"]
+        self.end = time.time()
+
+    def report(self, workers: int) -> None:
+        import json
+        rows = [json.loads(line) for line in self.path.read_text().splitlines() if line]
+        by: dict = {}
+        for r in rows:
+            n, c = by.get(r["fn"], (0, 0.0))
+            by[r["fn"]] = (n + 1, c + r["cpu"])
+        print("  CPU of the pool's jobs, by kind (main-process work, such as summaries and figures, not included):")
+        for fn, (n, c) in sorted(by.items(), key=lambda kv: -kv[1][1]):
+            print(f"    {fn:<52} {n:5d} jobs {c:8.1f} s CPU")
+        busy = {}
+        events = sorted([(r["t0"], 1) for r in rows] + [(r["t1"], -1) for r in rows])
+        running, last = 0, self.start
+        for t, d in events:
+            busy[min(running, workers)] = busy.get(min(running, workers), 0.0) + t - last
+            running, last = running + d, t
+        busy[0] = busy.get(0, 0.0) + self.end - last
+        total = sum(r["cpu"] for r in rows)
+        print(f"  jobs' CPU {total:.1f} s; over the run's {self.end - self.start:.1f} s, "
+              + ", ".join(f"{k} of {workers} workers busy {v:.1f} s" for k, v in sorted(busy.items()))
+              + f" (so the wall time is at least CPU / {workers} = {total / workers:.1f} s)")
 
 
 def main():
@@ -58,8 +118,9 @@ def main():
         runs = []
         for label in ("first run (empty cache)", "cached rerun"):
             t0, c0 = time.perf_counter(), os.times()
-            res = reproduce(quick=args.quick, workers=args.workers, cache=cache,
-                            mujoco=not args.no_mujoco, granular=not args.no_granular)
+            with _JobTrace(Path(tmp) / "jobs.jsonl") as trace:
+                res = reproduce(quick=args.quick, workers=args.workers, cache=cache,
+                                mujoco=not args.no_mujoco, granular=not args.no_granular)
             write_report(res, Path(tmp) / "report")
             total = time.perf_counter() - t0
             c1 = os.times()
@@ -72,6 +133,8 @@ def main():
             if args.report and len(runs) == 1:
                 write_report(res, Path(args.report))
                 print(f"  report written to {args.report}")
+            if len(runs) == 1:
+                trace.report(args.workers)
             for k, v in res.timings_s.items():
                 print(f"  {k:<28} {v:8.1f} s")
         print(f"cached rerun / first run = {runs[1] / runs[0]:.3f}")
