@@ -95,7 +95,7 @@ def test_lockstep_screens_are_the_runs_alone():
     X = points(pr, 6, seed=1)
     jobs = [LocalJob(coarse, tuple(map(float, x)), s, max_iter=it, screen=True)
             for x, s, it in zip(X, (1.0, -1.0, 1.0, -1.0, 1.0, -1.0), (8, 8, 3, 30, 8, 1))]
-    together = lockstep.run_screens(jobs)
+    together = lockstep.run_lockstep(jobs)
     alone = [run_local(j) for j in jobs]
     assert [_strip(r) for r in together] == [_strip(r) for r in alone]
     msgs = {r["message"] for r in alone}
@@ -103,7 +103,7 @@ def test_lockstep_screens_are_the_runs_alone():
     # a force balance that cannot converge (one Newton iteration): every run fails the same way
     stiff = problem(solver=SolverSettings(n_steps=16, max_iter=1, tol=1e-14))
     jobs = [LocalJob(stiff, tuple(map(float, x)), 1.0, max_iter=5, screen=True) for x in X[:3]]
-    together, alone = lockstep.run_screens(jobs), [run_local(j) for j in jobs]
+    together, alone = lockstep.run_lockstep(jobs), [run_local(j) for j in jobs]
     assert [_strip(r) for r in together] == [_strip(r) for r in alone]
     assert all("did not converge" in r["message"] for r in together)
 
@@ -132,7 +132,7 @@ def test_the_implicit_path_batched_and_in_lockstep_is_the_same(monkeypatch):
         rot, ok, g = pr.rotation_and_gradient_later(x, Tally())
         assert (many[k][0], many[k][1]) == (rot, ok) and np.array_equal(grads[k], g())
     jobs = [LocalJob(pr, tuple(map(float, x)), s, max_iter=3, screen=True) for x, s in zip(X, (1.0, -1.0, 1.0))]
-    assert [_strip(r) for r in lockstep.run_screens(jobs)] == [_strip(r) for r in (run_local(j) for j in jobs)]
+    assert [_strip(r) for r in lockstep.run_lockstep(jobs)] == [_strip(r) for r in (run_local(j) for j in jobs)]
 
 
 def test_a_changed_scipy_kernel_falls_back_to_the_runs_alone(monkeypatch):
@@ -156,3 +156,24 @@ def test_a_changed_scipy_kernel_falls_back_to_the_runs_alone(monkeypatch):
         monkeypatch.undo()
         lockstep._kernel_agrees.cache_clear()
     assert lockstep.available(problem()) == (real is not None)
+
+
+@pytest.mark.skipif(not lockstep.available(problem()), reason="scipy without the reverse-communication SLSQP kernel")
+def test_full_runs_in_lockstep_are_the_runs_alone():
+    """Full local runs (their exchanges of violated phases, fine checks and repairs) advanced
+    together give the records :func:`run_local` gives each alone, bit for bit; so do runs whose
+    force balance cannot converge."""
+    pr = problem()
+    X, ok = pr.shrink_to_feasible(points(pr, 8, seed=2), verify=True)
+    X = X[ok][:5]
+    jobs = [LocalJob(pr, tuple(map(float, x)), s, max_iter=it)
+            for x, s, it in zip(X, (1.0, -1.0, 1.0, -1.0, 1.0), (30, 30, 2, 30, 30))]
+    together, alone = lockstep.run_lockstep(jobs), [run_local(j) for j in jobs]
+    assert [_strip(r) for r in together] == [_strip(r) for r in alone]
+    assert any(r["extra_phases"] > 0 for r in alone)  # an exchange happened: the test could fail
+    assert len({r["message"] for r in alone}) >= 2
+    stiff = problem(solver=SolverSettings(n_steps=32, max_iter=1, tol=1e-14))
+    jobs = [LocalJob(stiff, tuple(map(float, x)), 1.0, max_iter=5) for x in X[:2]]
+    together, alone = lockstep.run_lockstep(jobs), [run_local(j) for j in jobs]
+    assert [_strip(r) for r in together] == [_strip(r) for r in alone]
+    assert all("did not converge" in r["message"] for r in together)

@@ -8,6 +8,9 @@ the end point fails the fine check, the phases where it fails are added to the c
 SLSQP restarts from there (at most ``exchanges`` times); a point that still fails has its amplitudes
 shrunk towards the neutral point, else is pulled back towards the (verified) start.
 
+A run (a screen or a full run) is written once, as the generator :func:`local_run` over a
+pluggable SLSQP solve: :func:`run_local` drives it with ``scipy.optimize.minimize``
+(:func:`minimize_slsqp`), :mod:`.lockstep` drives many at once with scipy's kernel step by step.
 :func:`run_local` is module-level and takes one picklable :class:`LocalJob`, the form
 :func:`omegaturn._jobs.run_jobs` needs; the record it returns carries its own evaluation count.
 """
@@ -23,7 +26,7 @@ from scipy.optimize import minimize
 from .._threads import one_blas_thread
 from .problem import FAR_CLEARANCE, Failure, Problem, Tally
 
-__all__ = ["LocalJob", "run_local", "Evaluations", "screen_record"]
+__all__ = ["LocalJob", "run_local", "local_run", "minimize_slsqp", "Evaluations", "screen_record", "run_record"]
 
 
 @dataclass(frozen=True)
@@ -238,22 +241,37 @@ class Evaluations:
         return g, J
 
 
-def _slsqp(problem: Problem, x0, sign: float, tau, best: dict, trace: list, tally: Tally, max_iter: int):
-    """One SLSQP solve with the constraints on the dense grid plus the extra phases ``tau``;
-    updates ``best`` (feasible there) and ``trace``. Returns scipy's result. Raises Failure on
-    non-convergence."""
+def minimize_slsqp(ev: "Evaluations", x0, max_iter: int, trace: list):
+    """One SLSQP solve by ``scipy.optimize.minimize`` of ``ev`` (its constraints on the dense grid
+    plus its extra phases), from ``x0``; updates ``ev.best`` (feasible there) and ``trace``.
+    A generator that asks for nothing (the form of :func:`.lockstep.solve_steps`, which asks for
+    each point): returns ``(exit mode, iterations, message)``. Raises Failure on non-convergence.
+
+    Parameters
+    ----------
+    ev : Evaluations
+        The points' values and gradients.
+    x0 : array_like, shape (D,)
+        The start.
+    max_iter : int
+        SLSQP iterations.
+    trace : list of float
+        Appended ``sign * rotation`` (deg) after each iteration.
+    """
+    problem = ev.problem
     bounds = problem.bounds
-    ev = Evaluations(problem, sign, tau, best, tally)
 
     def callback(xk):
         trace.append(float(np.degrees(ev.point(xk)[0])))
 
     ev.point(x0)
-    return minimize(lambda x: -ev.point(x)[0], np.clip(np.asarray(x0, dtype=float), bounds[:, 0], bounds[:, 1]),
-                    jac=lambda x: -ev.stencil(x)[0], method="SLSQP", bounds=bounds,
-                    constraints=[{"type": "ineq", "fun": lambda x: ev.point(x)[1],
-                                  "jac": lambda x: ev.stencil(x)[1]}],
-                    callback=callback, options={"maxiter": max_iter, "ftol": problem.optimizer.ftol})
+    res = minimize(lambda x: -ev.point(x)[0], np.clip(np.asarray(x0, dtype=float), bounds[:, 0], bounds[:, 1]),
+                   jac=lambda x: -ev.stencil(x)[0], method="SLSQP", bounds=bounds,
+                   constraints=[{"type": "ineq", "fun": lambda x: ev.point(x)[1],
+                                 "jac": lambda x: ev.stencil(x)[1]}],
+                   callback=callback, options={"maxiter": max_iter, "ftol": problem.optimizer.ftol})
+    return int(res.status), int(res.nit), str(res.message)
+    yield  # pragma: no cover - unreachable: makes this a generator that asks for nothing
 
 
 def _repair(problem: Problem, best_x, x0, msg: str):
@@ -321,44 +339,96 @@ def run_local(job: LocalJob) -> dict:
         ``trace_deg``, ``n_evaluations``, ...).
     """
     with one_blas_thread():
-        return _run_local(job)
+        t0 = time.perf_counter()
+        gen = local_run(job, minimize_slsqp)
+        try:
+            while True:
+                next(gen)  # minimize_slsqp asks for nothing: the points are evaluated as SLSQP asks
+        except StopIteration as stop:
+            record = stop.value
+        record["time_s"] = time.perf_counter() - t0
+        return record
 
 
-def _run_local(job: LocalJob) -> dict:
-    t0 = time.perf_counter()
+def local_run(job: LocalJob, solve, run: dict | None = None):
+    """One local run as a generator: a screen (``job.screen``: one SLSQP solve, its best point
+    feasible on the constraint grid, :func:`screen_record`) or a full run (SLSQP solves, each
+    followed by the fine check and, where it fails, the violated phases added to the constraints
+    for the next, the exchange method; then the repair, :func:`run_record`). Returns its record
+    (``time_s`` 0: the driver's to fill).
+
+    Parameters
+    ----------
+    job : LocalJob
+        The run.
+    solve : generator function
+        ``solve(ev, x0, max_iter, trace)``: one SLSQP solve of the :class:`Evaluations` ``ev``,
+        returning ``(exit mode, iterations, message)``; what it yields, the run yields
+        (:func:`minimize_slsqp` yields nothing; :func:`.lockstep.solve_steps` yields each point
+        it is about to ask ``ev`` for, so that a driver can evaluate the points of many runs in
+        batches).
+    run : dict, optional
+        Given, ``run["ev"]`` is kept the current solve's :class:`Evaluations` (the driver's handle).
+    """
     problem, sign, tally = job.problem, job.sign, Tally()
     x0 = np.asarray(job.x0, dtype=float)
-    best = {"x": x0, "f": -np.inf}
-    trace: list = []
-    tau = np.zeros(0)
+    x, best, trace, tau = x0, {"x": x0, "f": -np.inf}, [], np.zeros(0)
     status, msg, nit, success = None, "", 0, False
     max_iter = problem.optimizer.max_iter if job.max_iter is None else job.max_iter
-    if job.screen:
-        try:
-            res = _slsqp(problem, x0, sign, tau, best, trace, tally, max_iter)
-            msg, nit, success = str(res.message), int(res.nit), bool(res.success)
-        except Failure as e:
-            msg = str(e)
-        return screen_record(x0, sign, best, tally, trace, msg, nit, success, time.perf_counter() - t0)
     try:
-        x = x0
-        for _ in range(job.exchanges + 1):
+        for _ in range(1 if job.screen else job.exchanges + 1):
             best = {"x": x, "f": -np.inf}
-            res = _slsqp(problem, x, sign, tau, best, trace, tally, max_iter)
-            status, msg, nit = int(res.status), str(res.message), nit + int(res.nit)
-            success = bool(res.success)
-            if problem.verify(best["x"])[0]:
+            ev = Evaluations(problem, sign, tau, best, tally)
+            if run is not None:
+                run["ev"] = ev
+            status, it, msg = yield from solve(ev, x, max_iter, trace)
+            nit, success = nit + it, status == 0
+            if job.screen or problem.verify(best["x"])[0]:
                 break
             tau = np.union1d(tau, problem.violated_phases(best["x"]))
             x = best["x"]
     except Failure as e:
         success, msg = False, str(e)
+    if job.screen:
+        return screen_record(x0, sign, best, tally, trace, msg, nit, success, 0.0)
+    return run_record(job, best, tally, trace, tau, status, msg, nit, success, 0.0)
+
+
+def run_record(job: LocalJob, best: dict, tally: Tally, trace: list, tau, status, message: str, iterations: int,
+               success: bool, seconds: float) -> dict:
+    """The record of a full local run (not a screen): its best point, verified on the fine
+    grid (repaired, or pulled back towards its anchor, when it fails there), and what the solves
+    said.
+
+    Parameters
+    ----------
+    job : LocalJob
+        The run.
+    best : dict
+        ``{"x", "f"}`` of its last solve's :class:`Evaluations`.
+    tally : Tally
+        Its simulated gaits.
+    trace : list of float
+        ``sign * rotation`` (deg) after each iteration.
+    tau : ndarray
+        The extra constraint phases its exchanges added (rad).
+    status : int or None
+        The last solve's SLSQP exit mode (None: no solve finished).
+    message : str
+        The last solve's message, or the failure's.
+    iterations : int
+        SLSQP iterations over its solves.
+    success : bool
+        The last solve's verdict.
+    seconds : float
+        The run's time.
+    """
+    x0, sign = np.asarray(job.x0, dtype=float), job.sign
     safe = x0 if job.anchor is None else np.asarray(job.anchor, dtype=float)
-    x_end, lam, msg = _repair(problem, best["x"], safe, msg)
+    x_end, lam, msg = _repair(job.problem, best["x"], safe, message)
     if lam < 1.0:
         success = False
         msg = f"{msg}; pulled back to {lam:.4f} of the way from the start to pass the fine check"
     return {"x0": x0.tolist(), "x": np.asarray(x_end).tolist(), "sign": sign, "success": success,
-            "status": status, "message": msg, "iterations": nit, "extra_phases": int(len(tau)),
-            "trace_deg": [sign * t for t in trace], "n_evaluations": tally.n,
-            "time_s": time.perf_counter() - t0}
+            "status": status, "message": msg, "iterations": iterations, "extra_phases": int(len(tau)),
+            "trace_deg": [sign * t for t in trace], "n_evaluations": tally.n, "time_s": seconds}

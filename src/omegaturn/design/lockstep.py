@@ -1,22 +1,27 @@
-"""Screening runs in lockstep: many short SLSQP solves advanced together, their points evaluated in
-batches.
+"""Local runs in lockstep: many SLSQP solves advanced together, their points evaluated in batches.
 
 A search screens its best starts by short SLSQP runs (:func:`.search._screen`), each a few hundred
 evaluated points on a small problem, where the time goes to the Python around each point's
-compiled kernels rather than to the kernels. Here every run is a generator that follows
-:func:`scipy.optimize.minimize`'s SLSQP loop step by step (scipy's own reverse-communication
-kernel, ``scipy.optimize._slsqplib.slsqp``, scipy >= 1.16) and yields each point it needs; the
-driver evaluates the points all runs need at once (:meth:`.Problem.rotations_and_gradients_later`,
+compiled kernels rather than to the kernels, and then refines the best few by full runs
+(:func:`.search._local_runs`: SLSQP, the fine check, the violated phases added, again). Every
+run, screen or full, is the one generator :func:`.local.local_run`; here its SLSQP solves are
+:func:`solve_steps`, which follows :func:`scipy.optimize.minimize`'s SLSQP loop step by step
+(scipy's own reverse-communication kernel, ``scipy.optimize._slsqplib.slsqp``, scipy >= 1.16) and
+yields each point it needs. The driver evaluates the points all runs need at once
+(:meth:`.Problem.rotations_and_gradients_later`,
 :meth:`.Problem.constraints_and_jacobians_later`, :func:`~omegaturn.quasistatic.gradient.cycle_gradients`,
 :func:`~omegaturn.quasistatic.gradient.implicit_gradients`: one call for the batch, each gait on
 its own) and hands them back. Each run sees exactly the
 numbers it would see alone, so its record is the same bit for bit as :func:`.local.run_local`'s
-(``tests/test_design_lockstep.py`` compares them).
+(``tests/test_design_lockstep.py`` compares them). Measured (2026-12-24, alternating with the
+tree before, CPU seconds): the 4 full runs of an N = 8 hard-ground search took 0.189 -> 0.179 s
+at best, the 6 of a granular study search 2.09, 1.84, 1.75, 1.69 -> 1.75, 1.67, 1.56, 1.54 s;
+the 48 screens 1.32 -> 0.82 s when they were put in lockstep.
 
 The implicit-function gradients are batched: the exact one of isotropic Coulomb friction on the
 links, and the implicit one of every other law on the body's elements (granular RFT, viscous,
 anisotropic Coulomb: their balances solved for the batch in one call too). :func:`available` says
-whether a problem can run here; the search falls back to one run at a time otherwise (screens
+whether a problem can run here; the search falls back to one run at a time otherwise (runs
 with differences of the simulator, or a scipy without the reverse-communication kernel). The
 kernel is scipy's private interface, so once per process :func:`_kernel_agrees` drives it through
 a small constrained problem beside ``scipy.optimize.minimize`` and uses it only if both take
@@ -32,15 +37,15 @@ import numpy as np
 
 from .._threads import one_blas_thread
 from .derivatives import constraint_jacobians
-from .local import Evaluations, screen_record
-from .problem import FAR_CLEARANCE, Failure, Problem, Tally
+from .local import Evaluations, local_run
+from .problem import FAR_CLEARANCE, Failure, Problem
 
 try:  # scipy >= 1.16: SLSQP as a C kernel driven by a Python loop (reverse communication)
     from scipy.optimize._slsqplib import slsqp as _slsqp_kernel
 except ImportError:  # pragma: no cover - older scipy: the screens run one at a time
     _slsqp_kernel = None
 
-__all__ = ["available", "run_screens"]
+__all__ = ["available", "run_lockstep"]
 
 #: What a run waits for at a point: its value (objective and constraints) or also its gradients.
 VALUE, GRADIENT = "value", "gradient"
@@ -91,7 +96,7 @@ class _Quadratic:
 
 @functools.lru_cache(maxsize=1)
 def _kernel_agrees() -> bool:
-    """Whether scipy's reverse-communication SLSQP kernel is there and :func:`_solve` driving it
+    """Whether scipy's reverse-communication SLSQP kernel is there and :func:`solve_steps` driving it
     takes, on :class:`_Quadratic`, exactly the steps ``scipy.optimize.minimize`` takes (checked
     once per process: a scipy whose private kernel changed gets the runs one at a time)."""
     if _slsqp_kernel is None:
@@ -100,11 +105,11 @@ def _kernel_agrees() -> bool:
     q, x0 = _Quadratic(), np.array([-1.0, 1.0, 0.0])
     trace, gen = [], None
     try:
-        gen = _solve(q, x0, 30, trace)
+        gen = solve_steps(q, x0, 30, trace)
         while True:
             next(gen)
     except StopIteration as stop:
-        mode, nit = stop.value
+        mode, nit, _ = stop.value
     except Exception:  # noqa: BLE001 - any change of the private kernel's interface: not usable
         return False
     ref_trace = []
@@ -116,18 +121,18 @@ def _kernel_agrees() -> bool:
     return (mode, nit) == (int(ref.status), int(ref.nit)) and trace == ref_trace and nit > 1
 
 
-def _solve(ev: Evaluations, x0, max_iter: int, trace: list):
-    """One SLSQP solve as ``scipy.optimize.minimize(method="SLSQP")`` with :func:`.local._slsqp`'s
+def solve_steps(ev: Evaluations, x0, max_iter: int, trace: list):
+    """One SLSQP solve as ``scipy.optimize.minimize(method="SLSQP")`` with :func:`.local.minimize_slsqp`'s
     functions runs it (``_minimize_slsqp``'s loop, bounds finite, inequality constraints only), as
     a generator: it yields ``(VALUE or GRADIENT, x)`` (a copy of ``x``) before it asks ``ev`` for
-    that point's value or gradient, and returns (exit mode, iterations). Raises Failure where
-    ``ev`` does."""
+    that point's value or gradient, and returns (exit mode, iterations, scipy's message for the
+    mode). Raises Failure where ``ev`` does. The arguments are :func:`.local.minimize_slsqp`'s."""
     problem = ev.problem
     bounds = problem.bounds
     xl, xu = bounds[:, 0].astype(float), bounds[:, 1].astype(float)
     yield VALUE, np.array(x0, dtype=float)
     ev.point(x0)
-    x = np.clip(np.asarray(x0, dtype=float), xl, xu)  # local._slsqp's clip (scipy's own then changes nothing)
+    x = np.clip(np.asarray(x0, dtype=float), xl, xu)  # minimize_slsqp's clip (scipy's own then changes nothing)
     yield VALUE, x.copy()
     m, n = len(ev.point(x)[1]), len(x)
     state = {"acc": problem.optimizer.ftol, "alpha": 0.0, "f0": 0.0, "gs": 0.0, "h1": 0.0, "h2": 0.0,
@@ -163,7 +168,7 @@ def _solve(ev: Evaluations, x0, max_iter: int, trace: list):
         if abs(state["mode"]) != 1:
             break
         iter_prev = state["iter"]
-    return state["mode"], state["iter"]
+    return int(state["mode"]), int(state["iter"]), EXIT_MODES[state["mode"]]
 
 
 def _evaluate(pending) -> None:
@@ -204,50 +209,46 @@ def _gradients(pending) -> None:
             ev.store_gradient(x, g, J)
 
 
-def run_screens(jobs) -> list:
-    """Run screening :class:`.local.LocalJob` s (``screen=True``, one problem with :func:`available`)
-    in lockstep, with one BLAS thread; the records of :func:`.local.run_local`, in order (each
-    record's ``time_s`` is the batch's time over its number of runs).
+def run_lockstep(jobs) -> list:
+    """Run :class:`.local.LocalJob` s of one problem with :func:`available` (screening runs,
+    ``screen=True``, or full runs, with their exchanges and repairs) in lockstep, with one BLAS
+    thread; the records of :func:`.local.run_local`, in order (each record's ``time_s`` is the
+    batch's time over its number of runs).
 
     Parameters
     ----------
     jobs : sequence of LocalJob
-        The screening runs.
+        The runs.
     """
     with one_blas_thread():
-        return _run_screens(list(jobs))
+        return _run_lockstep(list(jobs))
 
 
-def _run_screens(jobs: list) -> list:
+def _run_lockstep(jobs: list) -> list:
     t0 = time.perf_counter()
-    if any(job.problem != jobs[0].problem or not job.screen for job in jobs):
-        raise ValueError("run_screens: expected screening jobs of one problem")
+    if any(job.problem != jobs[0].problem for job in jobs):
+        raise ValueError("run_lockstep: expected runs of one problem")
     runs = []
     for job in jobs:
-        x0 = np.asarray(job.x0, dtype=float)
-        best, trace = {"x": x0, "f": -np.inf}, []
-        ev = Evaluations(job.problem, job.sign, np.zeros(0), best, Tally())
-        max_iter = job.problem.optimizer.max_iter if job.max_iter is None else job.max_iter
-        runs.append({"job": job, "ev": ev, "trace": trace, "gen": _solve(ev, x0, max_iter, trace),
-                     "x": None, "out": None})
+        run = {"ev": None, "x": None, "out": None}
+        run["gen"] = local_run(job, solve_steps, run)
+        runs.append(run)
     active = [r for r in runs if _advance(r)]
     while active:
         _evaluate({r["ev"]: r["x"][1] for r in active})
         _gradients({r["ev"]: r["x"][1] for r in active if r["x"][0] == GRADIENT})
         active = [r for r in active if _advance(r)]
     elapsed = (time.perf_counter() - t0) / max(1, len(runs))
-    return [screen_record(np.asarray(r["job"].x0, dtype=float), r["job"].sign, r["ev"].best, r["ev"].tally,
-                          r["trace"], *r["out"], elapsed) for r in runs]
+    for r in runs:
+        r["out"]["time_s"] = elapsed
+    return [r["out"] for r in runs]
 
 
 def _advance(run: dict) -> bool:
-    """Resume one run to its next point; False (and its outcome in ``run["out"]``) when it ended."""
+    """Resume one run to its next point; False (and its record in ``run["out"]``) when it ended."""
     try:
         run["x"] = run["gen"].send(None)
         return True
     except StopIteration as stop:
-        mode, nit = stop.value
-        run["out"] = (EXIT_MODES[mode], nit, mode == 0)
-    except Failure as e:
-        run["out"] = (str(e), 0, False)
+        run["out"] = stop.value
     return False

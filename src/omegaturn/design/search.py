@@ -265,14 +265,7 @@ def _screen(problem: Problem, X, rot, order) -> list:
         optimizer=dataclasses.replace(s, phase_samples=max(8, s.phase_samples // 2)))
     jobs = [LocalJob(coarse, tuple(map(float, X[i])), 1.0 if rot[i] >= 0 else -1.0,
                      max_iter=s.screen_iter, screen=True) for i in idx]
-    workers = _workers(problem)
-    if lockstep.available(coarse):  # the runs advanced together, their points evaluated in batches
-        size = -(-len(jobs) // workers)
-        parts = run_jobs(lockstep.run_screens, [jobs[b:b + size] for b in range(0, len(jobs), size)],
-                         workers=workers)
-        recs = [r for part in parts for r in part]
-    else:
-        recs = run_jobs(run_local, jobs, workers=workers)
+    recs = _run_locally(coarse, jobs, _workers(problem))
     for r, i in zip(recs, idx):
         r["start"] = i
     return recs
@@ -303,8 +296,21 @@ def _refine_jobs(problem: Problem, screens) -> list:
     return jobs
 
 
+def _run_locally(problem: Problem, jobs: list, workers: int, progress=None) -> list:
+    """The records of local runs of ``problem``, in order, through the job runner: each worker's
+    share in lockstep where :func:`.lockstep.available` (the same records, bit for bit), else one
+    job per run. ``progress(done, total, note)`` counts runs."""
+    if not lockstep.available(problem):
+        return run_jobs(run_local, jobs, workers=workers, progress=progress)
+    size = -(-len(jobs) // workers)
+    note = (lambda d, n, x: progress(min(d * size, len(jobs)), len(jobs), x)) if progress else None
+    parts = run_jobs(lockstep.run_lockstep, [jobs[b:b + size] for b in range(0, len(jobs), size)],
+                     workers=workers, progress=note)
+    return [r for part in parts for r in part]
+
+
 def _local_runs(problem: Problem, jobs, progress, total: int, checkpoint) -> list:
-    """The local runs, through the job runner (serially when the family does not pickle)."""
+    """The local runs (:func:`_run_locally`; serially when the family does not pickle)."""
     workers = _workers(problem)
     batch = workers if checkpoint else max(1, len(jobs))
     runs: list = []
@@ -313,7 +319,7 @@ def _local_runs(problem: Problem, jobs, progress, total: int, checkpoint) -> lis
         done0 = len(runs)
         note = (lambda d, n, _: progress(1 + done0 + d, total, f"local run {done0 + d}/{len(jobs)}")
                 ) if progress else None
-        runs.extend(run_jobs(run_local, chunk, workers=workers, progress=note))
+        runs.extend(_run_locally(problem, chunk, workers, note))
         if checkpoint:
             checkpoint(runs)
     for run, (i, _) in zip(runs, jobs):
