@@ -78,10 +78,17 @@ def test_feasible_is_the_sign_of_the_constraints():
     pr = problem()
     X = np.concatenate([points(pr, 40, seed=3), 0.3 * points(pr, 20, seed=4)])
     gaits = pr.gaits(X)
-    ok = pr.feasible(gaits)
+    ok = pr.feasible(X)
     assert np.array_equal(ok, pr.constraints(gaits).min(axis=-1) >= 0)
     assert 0 < ok.sum() < len(X)  # both kinds are there: the test could fail
     assert pr.feasible([]).shape == (0,)
+    # the two-wave family's angles of points, without building the gaits: the gaits' numbers
+    fam = pr.family
+    assert np.array_equal(fam.angles_at(X, pr.tau_c), fam.angles(gaits, pr.tau_c))
+    bad = X[:2].copy()
+    bad[1, 1] = np.nan  # gamma: not a number
+    with pytest.raises(Failure, match="not a valid gait"):
+        pr.feasible(bad)
 
 
 def _strip(rec):

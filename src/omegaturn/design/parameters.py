@@ -114,6 +114,20 @@ class GaitFamily:
         """
         return np.stack([g.angles(tau) for g in gaits])
 
+    def angles_at(self, X, tau) -> np.ndarray:
+        """:meth:`angles` of the gaits of K points ``X`` (K, D) at phases ``tau`` (T,); raises
+        :class:`~omegaturn._validate.InputError` for a point that is not a valid gait (families
+        with a compiled form compute them without building the gaits, the same numbers).
+
+        Parameters
+        ----------
+        X : array_like
+            Parameter vectors, shape (K, D).
+        tau : array_like
+            Phases, shape (T,) (rad).
+        """
+        return self.angles([self.gait(np.asarray(x, dtype=float)) for x in X], tau)
+
     def check(self, x) -> None:
         """Raise :class:`~omegaturn._validate.InputError` where ``x`` is not a valid gait of this
         family, as :meth:`gait` does (the default builds the gait; families override it cheaply).

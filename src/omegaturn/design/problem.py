@@ -155,21 +155,29 @@ class Problem:
                                (parts[1] - s.min_clearance_m - SAFETY_M) * (1.0 / self.robot.link_length_m)],
                               axis=-1)
 
-    def feasible(self, gaits) -> np.ndarray:
-        """Whether each gait passes the search's constraints on the dense grid: the booleans
-        ``constraints(gaits).min(axis=-1) >= 0`` (K,), with the clearance (the costly half)
-        computed only for the gaits whose joint-limit margins pass.
+    def feasible(self, X) -> np.ndarray:
+        """Whether the gait of each point ``X`` (K, D) passes the search's constraints on the dense
+        grid: the booleans ``constraints(gaits(X)).min(axis=-1) >= 0`` (K,), with the clearance
+        (the costly half) computed only for the gaits whose joint-limit margins pass, and the
+        angles by the family's :meth:`~.parameters.GaitFamily.angles_at` (the two-wave family's
+        without building the gaits). Raises Failure as :meth:`gaits` does.
 
         Parameters
         ----------
-        gaits : sequence of Gait
-            K gaits of the problem's family.
+        X : array_like
+            Points, shape (K, D).
         """
-        if not len(gaits):
+        if not len(X):
             return np.zeros(0, dtype=bool)
+        try:
+            theta = self.family.angles_at(np.asarray(X, dtype=float), self.tau_c)
+        except InputError as e:
+            raise Failure(f"a candidate is not a valid gait: {e}") from None
+        return self._feasible_angles(theta)
+
+    def _feasible_angles(self, theta) -> np.ndarray:
         tau_c, s = self.tau_c, self.optimizer
-        theta = self.family.angles(gaits, tau_c)
-        K, Td, W = len(gaits), len(tau_c), self.windows
+        K, Td, W = len(theta), len(tau_c), self.windows
         jm = joint_limit_margin(theta, self.robot).reshape(K, W, Td // W).min(axis=-1)
         ok = (jm - s.min_joint_margin - SAFETY_RAD).min(axis=-1, initial=np.inf) >= 0
         idx = np.flatnonzero(ok)
@@ -403,7 +411,7 @@ class Problem:
         ok = np.zeros(len(X), dtype=bool)
         if not verify:  # the points themselves in one batch, then the shrunk ones
             if len(X):
-                ok = self.feasible(self.gaits(X))
+                ok = self.feasible(X)
                 self._shrink_batched(X, lam, out, ok)
             return out, ok
         for i, x in enumerate(X):
@@ -424,7 +432,7 @@ class Problem:
                 break
             ls = lam[a:a + chunk]
             cands = [z + l * (X[i] - z) for i, z in todo for l in ls]
-            C = self.feasible(self.gaits(cands)).reshape(len(todo), len(ls))
+            C = self.feasible(np.asarray(cands)).reshape(len(todo), len(ls))
             left = []
             for (i, z), row in zip(todo, C):
                 j = np.flatnonzero(row)

@@ -146,6 +146,19 @@ class TwoWaveFamily(GaitFamily):
         """
         return self._compiled(x, tau, rows=rows, theta=False)[1]
 
+    def angles_at(self, X, tau) -> np.ndarray:
+        """As :meth:`GaitFamily.angles_at`: each point checked by :meth:`check`, the angles by
+        :meth:`shape_angles_batch` (the gaits' numbers bit for bit; tested).
+
+        Parameters
+        ----------
+        X : (K, 6) array_like, the parameters (:data:`TWO_WAVE_PARAMS`, rad)
+        tau : (T,) array_like, phases (rad)
+        """
+        for x in X:
+            self.check(x)
+        return self.shape_angles_batch(X, tau)
+
     def shape_angles_batch(self, X, tau) -> np.ndarray:
         """:meth:`shape_angles` of K points (K, T, N) in one compiled call (the same numbers).
 
