@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_frames", "animate", "save_figure", "draw_body"]
+__all__ = ["plot_frames", "animate", "save_figure", "savefig_tight", "draw_body"]
 
 
 def _mpl():
@@ -41,9 +41,57 @@ def save_figure(fig, path, dpi: int = 130) -> Path:
     from ._fsio import atomic_path
 
     with atomic_path(path, name="figure") as tmp:
-        fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
+        savefig_tight(fig, tmp, fmt=Path(path).suffix.lstrip(".").lower() or "png", dpi=dpi)
     _mpl().close(fig)
     return Path(path)
+
+
+def savefig_tight(fig, target, *, fmt: str, dpi: int) -> None:
+    """``fig.savefig(target, format=fmt, dpi=dpi, bbox_inches="tight")``, drawn once for PNG.
+
+    For ``bbox_inches="tight"`` matplotlib draws the figure twice, once (not rasterized) to find
+    the tight box and once to render it: about 0.15 s of a report figure. A PNG is rendered by the
+    Agg canvas, so here the box is computed first with its renderer at the saving dpi and passed
+    to savefig, which then draws once. Figures with a layout engine (laid out at draw time), other
+    formats and non-Agg canvases are saved as matplotlib does it. Tested: the same PNG bytes.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    target : str, os.PathLike or binary file
+        Where to write.
+    fmt : str
+        The format (``"png"``, ``"pdf"``, ...).
+    dpi : int
+        Resolution (dots per inch).
+    """
+    from matplotlib import rcParams
+    from matplotlib.backend_bases import FigureCanvasBase
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.layout_engine import PlaceHolderLayoutEngine
+    pad = rcParams["savefig.pad_inches"]
+    engine = fig.get_layout_engine()  # tight_layout() leaves a place holder, which lays out nothing
+    canvas = fig.canvas
+    if type(canvas) is FigureCanvasBase and canvas.manager is None:
+        canvas = FigureCanvasAgg(fig)  # a figure made without pyplot: the canvas savefig would use
+    if (fmt != "png" or not isinstance(canvas, FigureCanvasAgg) or not isinstance(pad, (int, float))
+            or not (engine is None or isinstance(engine, PlaceHolderLayoutEngine))
+            or rcParams["figure.autolayout"] or rcParams["figure.constrained_layout.use"]):
+        fig.savefig(target, format=fmt, dpi=dpi, bbox_inches="tight")
+        return
+    dpi0 = fig.dpi
+    fig.set_dpi(dpi)  # the box at the dpi savefig draws with, as its own first pass does
+    try:
+        box = fig.get_tightbbox(canvas.get_renderer()).padded(pad)
+    finally:
+        fig.set_dpi(dpi0)
+    fig.set_layout_engine(None)  # savefig's first pass runs for any engine, the place holder too
+    try:
+        fig.savefig(target, format=fmt, dpi=dpi, bbox_inches=box)
+    finally:
+        if engine is not None:
+            fig.set_layout_engine(engine)
 
 
 def draw_body(ax, link_angle, link_centre, robot, *, color="C0", alpha=1.0, head_marker=True, lw=None):

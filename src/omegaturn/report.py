@@ -20,6 +20,7 @@ import numpy as np
 
 from ._fsio import atomic_path, check_output_dir, write_bytes
 from ._validate import InputError, show
+from .plots import savefig_tight
 
 __all__ = ["write_report", "disagreement", "OutputFolder", "report_files", "MANIFEST"]
 
@@ -98,7 +99,7 @@ class OutputFolder:
         """
         self.check([rel])
         with atomic_path(self.path / rel, name=self.name) as tmp:
-            fig.savefig(tmp, format="png", dpi=dpi, bbox_inches="tight")
+            savefig_tight(fig, tmp, fmt="png", dpi=dpi)
         if "matplotlib.pyplot" in sys.modules:
             sys.modules["matplotlib.pyplot"].close(fig)
         self._record(rel, (self.path / rel).read_bytes())

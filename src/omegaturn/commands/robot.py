@@ -39,6 +39,7 @@ def run_list(args) -> int:
 def run_show(args) -> int:
     from .._fsio import atomic_path, check_output_file, write_text
     from .._validate import InputError, show
+    from ..plots import savefig_tight
     from ..robots import PRESETS, describe_robot, get_robot, import_robot, plot_robot
 
     if args.output is not None:
@@ -71,7 +72,7 @@ def run_show(args) -> int:
         matplotlib.use("Agg")
         fig = plot_robot(robot, title=str(spec))
         with atomic_path(args.output, name="--output") as tmp:
-            fig.savefig(tmp, format=args.output.rsplit(".", 1)[-1].lower(), dpi=120, bbox_inches="tight")
+            savefig_tight(fig, tmp, fmt=args.output.rsplit(".", 1)[-1].lower(), dpi=120)
         print(f"wrote {args.output}")
     if args.save is not None:
         if args.save.lower().endswith(".json"):

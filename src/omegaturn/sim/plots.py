@@ -15,7 +15,7 @@ import numpy as np
 
 from .._fsio import atomic_path
 from .._validate import InputError
-from ..plots import _mpl, draw_body
+from ..plots import _mpl, draw_body, savefig_tight
 
 __all__ = ["draw_obstacles", "plot_trial", "animate_trial", "plot_amplitudes", "plot_compliance_study",
            "plot_terrain_comparison", "save_figure", "write_frames"]
@@ -37,7 +37,7 @@ def save_figure(fig, path, dpi: int = 130) -> Path:
     fmt = Path(path).suffix.lstrip(".").lower() or "png"
     try:
         with atomic_path(path) as tmp:
-            fig.savefig(tmp, format=fmt, dpi=dpi, bbox_inches="tight")
+            savefig_tight(fig, tmp, fmt=fmt, dpi=dpi)
     finally:
         plt.close(fig)
     return Path(path)
