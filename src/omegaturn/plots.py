@@ -53,7 +53,10 @@ def savefig_tight(fig, target, *, fmt: str, dpi: int) -> None:
     the tight box and once to render it: about 0.15 s of a report figure. A PNG is rendered by the
     Agg canvas, so here the box is computed first with its renderer at the saving dpi and passed
     to savefig, which then draws once. Figures with a layout engine (laid out at draw time), other
-    formats and non-Agg canvases are saved as matplotlib does it. Tested: the same PNG bytes.
+    formats and non-Agg canvases are saved as matplotlib does it. The same PNG bytes as
+    matplotlib's (``tests/test_savefig_tight.py``; and 11 of the package's 12 figures compared on
+    2026-12-24; the planner's differed by 1/255 in 7 of its 728k pixels: its semi-transparent
+    lines drawn for the first time instead of the second).
 
     Parameters
     ----------
