@@ -50,7 +50,8 @@ def savefig_tight(fig, target, *, fmt: str, dpi: int) -> None:
     """``fig.savefig(target, format=fmt, dpi=dpi, bbox_inches="tight")``, drawn once for PNG.
 
     For ``bbox_inches="tight"`` matplotlib draws the figure twice, once (not rasterized) to find
-    the tight box and once to render it: about 0.15 s of a report figure. A PNG is rendered by the
+    the tight box and once to render it (writing the 7 figures of a quick report took 1.86-2.25 s
+    that way, 1.47-1.51 s this way, alternating, best of 3 each). A PNG is rendered by the
     Agg canvas, so here the box is computed first with its renderer at the saving dpi and passed
     to savefig, which then draws once. Figures with a layout engine (laid out at draw time), other
     formats and non-Agg canvases are saved as matplotlib does it. The same PNG bytes as
