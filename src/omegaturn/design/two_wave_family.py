@@ -147,16 +147,20 @@ class TwoWaveFamily(GaitFamily):
         return self._compiled(x, tau, rows=rows, theta=False)[1]
 
     def angles_at(self, X, tau) -> np.ndarray:
-        """As :meth:`GaitFamily.angles_at`: each point checked by :meth:`check`, the angles by
-        :meth:`shape_angles_batch` (the gaits' numbers bit for bit; tested).
+        """As :meth:`GaitFamily.angles_at`: the points checked as :meth:`check` does (one range
+        test for the batch), the angles by :meth:`shape_angles_batch` (the gaits' numbers bit for
+        bit; tested).
 
         Parameters
         ----------
         X : (K, 6) array_like, the parameters (:data:`TWO_WAVE_PARAMS`, rad)
         tau : (T,) array_like, phases (rad)
         """
-        for x in X:
-            self.check(x)
+        X = np.asarray(X, dtype=float)
+        lo, hi = _TWO_WAVE_RANGE
+        if not (X.ndim == 2 and X.shape[1] == 6 and bool(np.all((X >= lo) & (X <= hi)))):
+            for x in X:  # one range test for the batch; a point outside gets the gait's own error
+                self.check(x)
         return self.shape_angles_batch(X, tau)
 
     def shape_angles_batch(self, X, tau) -> np.ndarray:
