@@ -164,6 +164,57 @@ def test_compiled_kernels_match_numpy():
     assert np.max(np.abs(Jw - wrench_jacobian(dF, p))) < 1e-11
 
 
+def test_block_kernel_is_each_element_alone():
+    """The compiled law evaluates elements a block at a time (``media/_rft_kernel.py``): three
+    blocks and a part of one, elements at rest (no rounding) among them, give each element's
+    numbers exactly as the element alone does; the solver's wrench, sum |F| and Jacobian are the
+    element sums taken in order (exact: ``==``, the same operations in the same order)."""
+    from omegaturn.media._rft_kernel import _BLOCK, rft_balance, rft_forces
+    law = _laws()["plastic-6mm"]
+    n = 3 * _BLOCK + 88
+    v, t, w = _random_elements(n)
+    sm = RNG.uniform(0, 0.3, n)
+    v[::9] = 0.0
+    sm[::18] = 0.0  # every 18th element at rest with no rounding: no force
+    C = law._coefs
+    for jac in (False, True):
+        out = rft_forces(v, t, w, sm, C, jac)
+        alone = [rft_forces(v[i:i + 1], t[i:i + 1], w[i:i + 1], sm[i:i + 1], C, jac) for i in range(n)]
+        F = out[0] if jac else out
+        assert np.array_equal(F, np.concatenate([a[0] if jac else a for a in alone]))
+        if jac:
+            assert np.array_equal(out[1], np.concatenate([a[1] for a in alone]))
+    assert np.all(F[::18] == 0.0) and np.all(out[1][::18] == 0.0) and np.all(np.isfinite(F))
+    # One problem of 108 elements (the default 9 links x 12 points), at rest elements included.
+    P = 108
+    p, u = RNG.normal(size=(2, 1, P, 2)) * 0.2
+    tt = t[None, :P]
+    ww = w[None, :P]
+    xi = np.array([[0.1, -0.2, 0.7]])
+    u[0, ::10] = -(xi[0, :2] + xi[0, 2] * np.stack([-p[0, ::10, 1], p[0, ::10, 0]], -1))  # v = 0 there
+    R, fabs, J = rft_balance(xi, np.array([0]), p, u, tt, ww, np.array([0.0]), C, True)
+    vel = np.stack([xi[0, 0] - xi[0, 2] * p[0, :, 1] + u[0, :, 0], xi[0, 1] + xi[0, 2] * p[0, :, 0] + u[0, :, 1]], -1)
+    Fe, dFe = rft_forces(vel, tt[0], ww[0], np.zeros(P), C, True)
+    rest = np.hypot(vel[:, 0], vel[:, 1]) == 0.0
+    assert rest.sum() >= 10
+    fx = fy = tz = fa = 0.0
+    Js = [0.0] * 9
+    for q in range(P):
+        if rest[q]:
+            continue
+        (Fx, Fy), (d00, d01), (d10, d11) = Fe[q], dFe[q, 0], dFe[q, 1]
+        px, py = p[0, q]
+        fx += Fx
+        fy += Fy
+        tz += px * Fy - py * Fx
+        fa += math.sqrt(Fx * Fx + Fy * Fy)
+        g02, g12 = -d00 * py + d01 * px, -d10 * py + d11 * px
+        for r, x in enumerate((d00, d01, g02, d10, d11, g12, px * d10 - py * d00, px * d11 - py * d01,
+                               px * g12 - py * g02)):
+            Js[r] += x
+    assert R[0].tolist() == [fx, fy, tz] and fabs[0] == fa and J[0].ravel().tolist() == Js
+
+
 @pytest.mark.parametrize("name", list(PRESETS))
 def test_sideways_drag_exceeds_axial_drag(name):
     """A straight body dragged sideways meets more resistance than one dragged along its axis."""

@@ -423,10 +423,19 @@ def _in_solver_units(items, sh, P: int, step: float, medium):
     u = (np.stack([c.el.u[k] for c, k, _, _ in items]) * f4).reshape(K * T, E, 2)
     t = np.stack([c.el.t[k] for c, k, _, _ in items]).reshape(K * T, E, 2)
     w = np.stack([scale_loads(c.el.w[k], medium) for c, k, _, _ in items]).reshape(K * T, E)
-    dp, du = ((fl[None, :, None, None, None] * (a[:P] - a[P:]) / (2 * step)).reshape(P, K * T, E, 2)
-              for a in (sh.p, sh.u))
-    dt = ((sh.t[:P] - sh.t[P:]) / (2 * step)).reshape(P, K * T, E, 2)
+    f5 = fl[None, :, None, None, None]
+    dp, du, dt = (_central(a, P, f, step).reshape(P, K * T, E, 2) for a, f in ((sh.p, f5), (sh.u, f5), (sh.t, None)))
     return xi.reshape(K * T, 3), xs.reshape(K * T, 3), p, u, t, w, dp, du, dt
+
+
+def _central(a, P: int, factor, step: float) -> np.ndarray:
+    """``factor * (a[:P] - a[P:]) / (2 step)`` (no factor when None) in one array: the same numbers
+    as the expression (each operation in place, in the same order; a product commutes exactly)
+    without its two temporaries of the shifted shapes' size."""
+    d = np.subtract(a[:P], a[P:])
+    if factor is not None:
+        np.multiply(d, factor, out=d)
+    return np.divide(d, 2 * step, out=d)
 
 
 def _wrench_derivatives(xs, p, u, t, v, w, F, dFdv, dF_dlog, dp, du, dt, speed, still):
