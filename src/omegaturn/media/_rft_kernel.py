@@ -7,7 +7,7 @@ Horner evaluation of ``A(z)/z``, ``B(z)/z``, ``A'(z)``, ``B'(z)`` in ``z^2``, th
 a hundred full-size temporaries per call; this loop builds none
 (``benchmarks/bench_granular.py`` compares the two).
 
-The elements are evaluated a block at a time (:func:`_block`): each element's rounded direction
+The elements are evaluated a block at a time (:func:`_block_forces`): each element's rounded direction
 first, then the Horner recurrences with the loop over the series outside and the loop over the
 block's elements inside, then each element's force and ``dF/dv``. Every element gets the same
 operations in the same order as one element alone (no reassociation, no fused multiply-add:
@@ -20,7 +20,11 @@ of a granular search (29 captured calls, up to 768 problems of 108 elements) too
 element by element and 0.052-0.057 s by blocks, and the forces and Jacobians of 1e5 elements
 10.2-11.1 ms against 6.4-6.7 ms, with bit-for-bit the same numbers (2026-12-24, alternating, best
 of 3). ``tests/test_rft.py::test_block_kernel_is_each_element_alone`` checks blocks against single
-elements, exactly.
+elements, exactly. The forces and ``dF/dv`` are two passes (:func:`_block_forces`,
+:func:`_block_jacobian`), so the Newton solver computes a point's Jacobian only when it takes a
+step from it, not at the point that meets the tolerance: the same sequential solves took
+0.058-0.061 s against 0.066-0.081 s by blocks with the Jacobian at every point (alternating, best
+of 3, a slower hour), again bit for bit.
 """
 
 from __future__ import annotations
@@ -35,7 +39,7 @@ from .._compiled import rel
 
 __all__ = ["HAVE_NUMBA", "rft_forces", "rft_balance", "rft_sequential"]
 
-#: Rows of a block workspace (:func:`_block`): inputs vx, vy, s, tx, ty, w (0-5), the rounded
+#: Rows of a block workspace (:func:`_block_forces`, :func:`_block_jacobian`): inputs vx, vy, s, tx, ty, w (0-5), the rounded
 #: direction's z and z^2 (6-9), the Horner accumulators of A/z, B/z, A', B' (10-17), and the
 #: outputs Fx, Fy, d00, d01, d10, d11 (18-23).
 _ROWS = 24
@@ -61,10 +65,10 @@ def _horner_pair(n, z2r, z2i, ar, ai, c0, br, bi, c1):  # pragma: no cover - com
 
 
 @_njit
-def _block(n, coefs, jac, ws):  # pragma: no cover - compiled
-    """Force ``(Fx, Fy)`` and ``dF/dv`` ``(d00, d01, d10, d11)`` (rows 18-23 of ``ws``) of the first
-    ``n`` elements of the block ``ws`` (rows 0-5: velocity ``(vx, vy)``, rounded speed ``s``, unit
-    tangent ``(tx, ty)``, load ``w``; the Jacobian rows are left alone unless ``jac``). An element
+def _block_forces(n, coefs, ws):  # pragma: no cover - compiled
+    """Force ``(Fx, Fy)`` (rows 18-19 of ``ws``) of the first ``n`` elements of the block ``ws``
+    (rows 0-5: velocity ``(vx, vy)``, rounded speed ``s``, unit tangent ``(tx, ty)``, load ``w``),
+    keeping the rounded direction and ``z^2`` (rows 6-9) for :func:`_block_jacobian`. An element
     with ``s = 0`` gets undefined numbers: the callers skip it (no force at rest). The operations of
     each element are those of one element alone, in the same order (module docstring)."""
     K = coefs.shape[1]
@@ -82,10 +86,6 @@ def _block(n, coefs, jac, ws):  # pragma: no cover - compiled
     ai = ws[11]
     br = ws[12]
     bi = ws[13]
-    dar = ws[14]
-    dai = ws[15]
-    dbr = ws[16]
-    dbi = ws[17]
     for q in range(n):  # rounded direction u = v / s, z = u_t + i u_n (n = J t)
         s = sa[q] if sa[q] != 0.0 else 1.0  # (at rest: any number, skipped by the callers)
         ux = vx[q] / s
@@ -102,14 +102,8 @@ def _block(n, coefs, jac, ws):  # pragma: no cover - compiled
         ai[q] = 0.0
         br[q] = coefs[1, K - 1]
         bi[q] = 0.0
-        dar[q] = coefs[2, K - 1]
-        dai[q] = 0.0
-        dbr[q] = coefs[3, K - 1]
-        dbi[q] = 0.0
-    for k in range(K - 2, -1, -1):  # Horner in z^2: A/z, B/z (and A', B'), the elements inside
+    for k in range(K - 2, -1, -1):  # Horner in z^2: A/z, B/z, the elements inside
         _horner_pair(n, z2ra, z2ia, ar, ai, coefs[0, k], br, bi, coefs[1, k])
-        if jac:
-            _horner_pair(n, z2ra, z2ia, dar, dai, coefs[2, k], dbr, dbi, coefs[3, k])
     for q in range(n):
         tx = txa[q]
         ty = tya[q]
@@ -122,8 +116,32 @@ def _block(n, coefs, jac, ws):  # pragma: no cover - compiled
         gn = zr * bi[q] + zi * br[q]  # Im(z * B/z)
         ws[18, q] = -wi * (gt * tx + gn * nx)
         ws[19, q] = -wi * (gt * ty + gn * ny)
-    if not jac:
-        return
+
+
+@_njit
+def _block_jacobian(n, coefs, ws):  # pragma: no cover - compiled
+    """``dF/dv`` ``(d00, d01, d10, d11)`` (rows 20-23) of the first ``n`` elements of a block on
+    which :func:`_block_forces` ran last (its rows 0-9); the series A', B' in rows 14-17."""
+    K = coefs.shape[1]
+    vx = ws[0]
+    vy = ws[1]
+    sa = ws[2]
+    txa = ws[3]
+    tya = ws[4]
+    wa = ws[5]
+    z2ra = ws[8]
+    z2ia = ws[9]
+    dar = ws[14]
+    dai = ws[15]
+    dbr = ws[16]
+    dbi = ws[17]
+    for q in range(n):
+        dar[q] = coefs[2, K - 1]
+        dai[q] = 0.0
+        dbr[q] = coefs[3, K - 1]
+        dbi[q] = 0.0
+    for k in range(K - 2, -1, -1):  # Horner in z^2: A', B'
+        _horner_pair(n, z2ra, z2ia, dar, dai, coefs[2, k], dbr, dbi, coefs[3, k])
     for q in range(n):
         # Cauchy-Riemann: d(gt, gn)/d(u_t, u_n) = [[Re A', -Im A'], [Im B', Re B']]; M = -w [t n] G [t n]^T
         s = sa[q] if sa[q] != 0.0 else 1.0
@@ -167,7 +185,9 @@ def _kernel(v, t, w, sm, coefs, jac, F, dF):  # pragma: no cover - compiled
             ws[3, q] = t[i, 0]
             ws[4, q] = t[i, 1]
             ws[5, q] = w[i]
-        _block(n, coefs, jac, ws)
+        _block_forces(n, coefs, ws)
+        if jac:
+            _block_jacobian(n, coefs, ws)
         for q in range(n):
             i = i0 + q
             rest = ws[2, q] == 0.0  # at rest with no rounding (a still body): no force
@@ -236,12 +256,9 @@ def rft_balance(xi, idx, p, u, t, w, smooth, coefs, jacobian):
 # --------------------------------------------------------------------------------------------
 
 @_njit
-def _eval_one(p, u, t, w, m, e, coefs, x0, x1, x2, jac, out, ws):  # pragma: no cover - compiled
-    """out[0:3] = wrench, out[3] = sum |F|, out[4:13] = d(wrench)/d(xi) (row major) of problem m;
-    ``ws`` a block workspace (:data:`_ROWS`, P) for its P elements.
-
-    d(wrench)/d(xi) = sum G^T dF G with G = [[1, 0, -py], [0, 1, px]] (quasistatic.wrench_jacobian).
-    """
+def _eval_res(p, u, t, w, m, e, coefs, x0, x1, x2, out, ws):  # pragma: no cover - compiled
+    """out[0:3] = wrench, out[3] = sum |F| of problem m at ``xi = (x0, x1, x2)``; ``ws`` a block
+    workspace (:data:`_ROWS`, P) for its P elements, left holding them for :func:`_eval_jac`."""
     P = p.shape[1]
     ee = e * e
     for q in range(P):
@@ -255,13 +272,11 @@ def _eval_one(p, u, t, w, m, e, coefs, x0, x1, x2, jac, out, ws):  # pragma: no 
         ws[3, q] = t[m, q, 0]
         ws[4, q] = t[m, q, 1]
         ws[5, q] = w[m, q]
-    _block(P, coefs, jac, ws)
+    _block_forces(P, coefs, ws)
     fx = 0.0
     fy = 0.0
     tz = 0.0
     fabs = 0.0
-    for r in range(9):
-        out[4 + r] = 0.0
     for q in range(P):  # summed in element order, an element at rest (s = 0) skipped
         if ws[2, q] == 0.0:
             continue
@@ -273,22 +288,6 @@ def _eval_one(p, u, t, w, m, e, coefs, x0, x1, x2, jac, out, ws):  # pragma: no 
         fy += Fy
         tz += px * Fy - py * Fx
         fabs += math.sqrt(Fx * Fx + Fy * Fy)
-        if jac:
-            d00 = ws[20, q]
-            d01 = ws[21, q]
-            d10 = ws[22, q]
-            d11 = ws[23, q]
-            g02 = -d00 * py + d01 * px
-            g12 = -d10 * py + d11 * px
-            out[4] += d00
-            out[5] += d01
-            out[6] += g02
-            out[7] += d10
-            out[8] += d11
-            out[9] += g12
-            out[10] += px * d10 - py * d00
-            out[11] += px * d11 - py * d01
-            out[12] += px * g12 - py * g02
     out[0] = fx
     out[1] = fy
     out[2] = tz
@@ -296,19 +295,65 @@ def _eval_one(p, u, t, w, m, e, coefs, x0, x1, x2, jac, out, ws):  # pragma: no 
 
 
 @_njit
+def _eval_jac(p, m, coefs, out, ws):  # pragma: no cover - compiled
+    """out[4:13] = d(wrench)/d(xi) (row major) of problem m at the point :func:`_eval_res` last
+    evaluated into ``ws``: d(wrench)/d(xi) = sum G^T dF G with G = [[1, 0, -py], [0, 1, px]]
+    (quasistatic.wrench_jacobian), summed in element order (the sums of one fused pass: each sum
+    is its own accumulator)."""
+    P = p.shape[1]
+    _block_jacobian(P, coefs, ws)
+    for r in range(9):
+        out[4 + r] = 0.0
+    for q in range(P):
+        if ws[2, q] == 0.0:
+            continue
+        px = p[m, q, 0]
+        py = p[m, q, 1]
+        d00 = ws[20, q]
+        d01 = ws[21, q]
+        d10 = ws[22, q]
+        d11 = ws[23, q]
+        g02 = -d00 * py + d01 * px
+        g12 = -d10 * py + d11 * px
+        out[4] += d00
+        out[5] += d01
+        out[6] += g02
+        out[7] += d10
+        out[8] += d11
+        out[9] += g12
+        out[10] += px * d10 - py * d00
+        out[11] += px * d11 - py * d01
+        out[12] += px * g12 - py * g02
+
+
+@_njit
+def _eval_one(p, u, t, w, m, e, coefs, x0, x1, x2, jac, out, ws):  # pragma: no cover - compiled
+    """out[0:3] = wrench, out[3] = sum |F|, out[4:13] = d(wrench)/d(xi) (row major; zeros unless
+    ``jac``) of problem m: :func:`_eval_res`, then :func:`_eval_jac`."""
+    _eval_res(p, u, t, w, m, e, coefs, x0, x1, x2, out, ws)
+    if jac:
+        _eval_jac(p, m, coefs, out, ws)
+    else:
+        for r in range(9):
+            out[4 + r] = 0.0
+
+
+@_njit
 def _newton_one(p, u, t, w, m, e, coefs, x, length, speed, rtol, iters, buf, ws):  # pragma: no cover
     """Damped Newton (Armijo on the scaled residual, trust radius 4 speed) from x, in place.
 
-    The full step is evaluated with its Jacobian, which the next iteration reuses when the step is
-    accepted (the common case near the solution). Returns the final relative residual (inf if a
-    step could not be found).
+    Each point is evaluated without its Jacobian (:func:`_eval_res`); the Jacobian is computed
+    from the elements that evaluation left in ``ws`` (:func:`_eval_jac`) only when a step is taken
+    from that point, so the point that meets the tolerance, usually the accepted full step, never
+    pays for one (the numbers are those of evaluating both at once). Returns the final relative
+    residual (inf if a step could not be found).
     """
     inv_l = 1.0 / length
     trial = np.empty(13)
     have = False
     for _it in range(iters + 1):
         if not have:
-            _eval_one(p, u, t, w, m, e, coefs, x[0], x[1], x[2], True, buf, ws)
+            _eval_res(p, u, t, w, m, e, coefs, x[0], x[1], x[2], buf, ws)
         have = False
         r0 = buf[0]
         r1 = buf[1]
@@ -316,6 +361,7 @@ def _newton_one(p, u, t, w, m, e, coefs, x, length, speed, rtol, iters, buf, ws)
         res = rel(r0, r1, r2, buf[3], length)
         if res <= rtol or _it == iters:
             return res
+        _eval_jac(p, m, coefs, buf, ws)  # at x: the last point evaluated into ws
         m0 = r0 * r0 + r1 * r1 + (r2 * inv_l) ** 2
         # 3x3 solve J d = -R by Cramer's rule.
         a, b, c = buf[4], buf[5], buf[6]
@@ -335,22 +381,22 @@ def _newton_one(p, u, t, w, m, e, coefs, x, length, speed, rtol, iters, buf, ws)
             s0 *= cap / size
             s1 *= cap / size
             s2 *= cap / size
-        # Full step, with the Jacobian for the next iteration.
-        _eval_one(p, u, t, w, m, e, coefs, x[0] + s0, x[1] + s1, x[2] + s2, True, trial, ws)
+        # Full step: its residual (and, left in ws, its elements for the next Jacobian).
+        _eval_res(p, u, t, w, m, e, coefs, x[0] + s0, x[1] + s1, x[2] + s2, trial, ws)
         m1 = trial[0] ** 2 + trial[1] ** 2 + (trial[2] * inv_l) ** 2
         if m1 <= (1.0 - 1e-4) * m0:
             x[0] += s0
             x[1] += s1
             x[2] += s2
-            for r in range(13):
+            for r in range(4):
                 buf[r] = trial[r]
             have = True
             continue
         alpha = 0.5
         ok = False
         for _ls in range(29):
-            _eval_one(p, u, t, w, m, e, coefs, x[0] + alpha * s0, x[1] + alpha * s1, x[2] + alpha * s2,
-                      False, trial, ws)
+            _eval_res(p, u, t, w, m, e, coefs, x[0] + alpha * s0, x[1] + alpha * s1, x[2] + alpha * s2,
+                      trial, ws)
             m1 = trial[0] ** 2 + trial[1] ** 2 + (trial[2] * inv_l) ** 2
             if m1 <= (1.0 - 1e-4 * alpha) * m0:
                 ok = True
