@@ -95,7 +95,7 @@ def main():
     seeds = list(range(100, 100 + args.seeds))
     jobs = [{"atlas": os.path.abspath(args.atlas), "angle": a, "mode": m, "seeds": seeds} for a in angles for m in modes]
     res = dict(zip([(j["angle"], j["mode"]) for j in jobs], run_jobs(one, jobs)))
-    print(f"| angle (deg) | QS error (deg) | " + " | ".join(f"MuJoCo {m}: mean / worst (deg)" for m in modes)
+    print("| angle (deg) | QS error (deg) | " + " | ".join(f"MuJoCo {m}: mean / worst (deg)" for m in modes)
           + " | closed-loop cycles |")
     print("|---|---|" + "---|" * len(modes) + "---|")
     for a in angles:

@@ -61,7 +61,6 @@ def _force_tangents(cx, cy, tx, ty, ucx, ucy, da, W, L, xi0, xi1, xi2, eps,
         It = x * ib * dA
         In = ib * dr
         S = 0.5 * (dyxr - X2 * dA) - beta * dr
-        Is = ib * ib * S
         Fx = wl * (It * tx + In * nx)
         Fy = wl * (It * ty + In * ny)
         for d in range(P):
