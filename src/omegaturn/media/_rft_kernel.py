@@ -1,4 +1,4 @@
-"""Compiled (numba) element kernel of the granular RFT law: forces and dF/dv in one pass.
+"""Compiled (numba) element kernel of the granular RFT law: forces and dF/dv, a block of elements at a time.
 
 Same mathematics as the numpy path of :meth:`omegaturn.media.rft.GranularRFT.forces` (tested to
 agree to rounding): rounded direction ``u = v / sqrt(|v|^2 + smooth^2)``, ``z = u_t + i u_n``,
