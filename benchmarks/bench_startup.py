@@ -10,7 +10,10 @@ warm-up run each, so numba's on-disk cache and the OS file cache are warm):
   numba imported only when a kernel first runs);
 * ``simulate``: ``python -m omegaturn.cli simulate examples/omega_turn.json --json`` (target: under
   0.5 s warm; 0.3 ms of it is physics);
-* ``import+kernel``: import and one default simulate in-process, without the CLI.
+* ``import+kernel``: import and one default simulate in-process, without the CLI;
+* ``optimize``: ``python -m omegaturn.cli optimize --joints 6 --starts 4 --local 1`` (a small
+  search: what a process that optimizes pays to start, as an explorer job, a pool or Dask worker
+  and the CLI do; no target, tracked since the starts stopped importing ``scipy.stats``).
 
 Prints the times and their ratios to ``base``, then the ten slowest imports of the CLI command
 (``python -X importtime``), which show what dominates. The package under test is the one on
@@ -24,11 +27,13 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = str(ROOT / "examples" / "omega_turn.json")
+OPTIMIZE_OUT = os.path.join(tempfile.mkdtemp(prefix="bench_startup_"), "optimized.json")  # the bench's own file
 
 COMMANDS = {
     "base": ["-c", "import numpy, scipy, numba"],
@@ -36,6 +41,8 @@ COMMANDS = {
     "import+kernel": ["-c", "import omegaturn; from omegaturn.io import load_gait; "
                             f"omegaturn.simulate(*load_gait({EXAMPLE!r}))"],
     "simulate": ["-m", "omegaturn.cli", "simulate", EXAMPLE, "--json"],
+    "optimize": ["-m", "omegaturn.cli", "optimize", "--joints", "6", "--starts", "4", "--local", "1",
+                 "--no-progress", "--json", "-o", OPTIMIZE_OUT],
 }
 
 

@@ -130,7 +130,9 @@ def test_cli_bad_optimizer_input_is_one_line(capsys):
 
 def test_optimum_does_not_depend_on_the_blas_thread_count(tmp_path):
     """The same seed and budget give the same optimum, to the last bit, whether OpenBLAS may use one
-    thread or all cores (SLSQP's rounding would otherwise depend on the machine: omegaturn._threads)."""
+    thread or all cores (SLSQP's rounding would otherwise depend on the machine: omegaturn._threads).
+    A search in a fresh process imports neither scipy.stats nor scipy.interpolate (about 0.5 and
+    0.3 s of CPU of every such process: the starts come from omegaturn.design.sobol)."""
     import json
     import os
     import subprocess
@@ -138,7 +140,8 @@ def test_optimum_does_not_depend_on_the_blas_thread_count(tmp_path):
     code = ("import json, math; from omegaturn import Robot; from omegaturn.design import OptimizeSettings, "
             "optimize_two_wave; r = optimize_two_wave(Robot(n_joints=6), k_f=1.5, k_o=1.0, seed=3, "
             "optimizer=OptimizeSettings(n_starts=4, n_screen=4, n_local=1, max_iter=10)); "
-            "print(json.dumps([r.objective_deg, r.gait.to_file_dict()]))")
+            "import sys; print(json.dumps([r.objective_deg, r.gait.to_file_dict(), "
+            "[m for m in ('scipy.stats', 'scipy.interpolate') if m in sys.modules]]))")
     procs = []  # both at once: each is mostly its own start-up and optimization, on its own core
     for threads in ("1", "2"):
         env = {**os.environ, "OPENBLAS_NUM_THREADS": threads, "OMP_NUM_THREADS": threads}
@@ -155,6 +158,7 @@ def test_optimum_does_not_depend_on_the_blas_thread_count(tmp_path):
             if p.poll() is None:
                 p.kill()
     assert out[0] == out[1]
+    assert out[0][2] == []
 
 
 def test_result_is_checked_at_the_refined_time_step(two_seeds):

@@ -6,6 +6,7 @@ The server runs as ``omegaturn explore --no-browser`` in a subprocess on a free 
 stopped after the module.
 """
 
+import importlib.util
 import json
 import os
 import time
@@ -19,11 +20,10 @@ from omegaturn.explore.state import format_turning
 
 def _why_not():
     _, _, why = find_browser()
-    if not why:
-        try:
-            import panel  # noqa: F401
-        except ImportError:
-            why = "panel is not installed (pip install omegaturn[explore])"
+    # found, not imported: every test worker collects this module, and importing panel costs each
+    # 1.5 s of CPU (the page's server, a subprocess, imports it)
+    if not why and importlib.util.find_spec("panel") is None:
+        why = "panel is not installed (pip install omegaturn[explore])"
     return why
 
 

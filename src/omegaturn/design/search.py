@@ -37,6 +37,7 @@ from .local import LocalJob, run_local
 from .parameters import CallableFamily, GaitFamily
 from .problem import Problem, Tally
 from .settings import OptimizeSettings
+from .sobol import scrambled_sobol
 
 __all__ = ["TurningOptimum", "maximize_turning", "resolve_optimizer", "sobol_points", "distinct_optima",
            "confirmations"]
@@ -161,9 +162,8 @@ def sobol_points(n: int, dim: int, seed: int) -> np.ndarray:
     ndarray, shape (n, dim)
         Points in [0, 1)^dim.
     """
-    from scipy.stats import qmc
     m = max(0, int(np.ceil(np.log2(max(n, 1)))))
-    return qmc.Sobol(dim, scramble=True, seed=np.random.default_rng(seed)).random_base2(m)[:n]
+    return scrambled_sobol(m, dim, seed)[:n]  # scipy.stats.qmc's points, without importing scipy.stats
 
 
 def confirmations(runs, best_deg: float) -> int:

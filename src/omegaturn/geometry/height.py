@@ -43,7 +43,6 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from .._validate import InputError
 from ..media import Coulomb, ForceLaw
@@ -242,6 +241,8 @@ class HeightFunction:
     @cached_property
     def _primitive(self):
         """Antiderivative along x2 of H_omega per column (a PPoly over axis 1) and its knots."""
+        from scipy.interpolate import CubicSpline  # here: 0.4 s of every import of the design package
+
         H = self.rotation
         x2 = self.x2
         if self.space.periodic[1]:
