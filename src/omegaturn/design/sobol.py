@@ -12,8 +12,9 @@ The construction, as in scipy (``scipy/stats/_sobol.pyx``): the direction number
 with better two-dimensional projections", SIAM J. Sci. Comput. 30 (2008); read from the copy that
 scipy ships, ``scipy/stats/_sobol_direction_numbers.npz``), extended by Bratley and Fox's
 recurrence (ACM TOMS 14 (1988), Algorithm 659), 30 bits; a left linear matrix scramble and a
-digital shift drawn from a generator spawned from the seed's (as ``qmc.Sobol`` does with a
-``numpy.random.Generator``); then the points in Gray-code order, the first the shift itself.
+digital shift drawn from a generator spawned from the seed's (as scipy 1.17's ``qmc.Sobol`` does
+with a ``numpy.random.Generator``; the test compares with the scipy installed); then the points in
+Gray-code order, the first the shift itself. The points no longer depend on which scipy is installed.
 """
 
 from __future__ import annotations
@@ -91,7 +92,8 @@ def scrambled_sobol(m: int, dim: int, seed: int) -> np.ndarray:
         return qmc.Sobol(dim, scramble=True, seed=np.random.default_rng(seed)).random_base2(m)
     parent = np.random.default_rng(seed)
     bg = parent.bit_generator
-    rng = np.random.Generator(type(bg)(bg.seed_seq.spawn(1)[0]))  # qmc.Sobol's own generator
+    seq = getattr(bg, "seed_seq", None) or bg._seed_seq  # the public name from numpy 1.25
+    rng = np.random.Generator(type(bg)(seq.spawn(1)[0]))  # the generator qmc.Sobol spawns for itself
     shift, sv = _scrambled(_direction_matrix(dim, *table), rng)
     n = 2 ** m
     quasi = np.empty((n, dim), dtype=np.uint64)
