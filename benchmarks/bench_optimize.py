@@ -6,6 +6,7 @@
     .venv/bin/python benchmarks/bench_optimize.py timing --medium granular     # implicit vs fd search
     .venv/bin/python benchmarks/bench_optimize.py spread --medium granular --seeds 5
     .venv/bin/python benchmarks/bench_optimize.py spread [--seeds 10]   # seed spread, study conditions
+    .venv/bin/python benchmarks/bench_optimize.py spread --budgets default,custom --settings screen_iter=12
 
 ``timing``: wall time of one ``optimize_two_wave`` of the N = 8 omega turn (k_f = 1.5, k_o = 1,
 theta_max = 90 deg, seed 0, default budget, direct method, one core) with the exact gradients,
@@ -18,7 +19,9 @@ differences on random gaits (``--medium``: the law; granular RFT and the other l
 closed form take the implicit gradient).
 ``spread``: for each hard-ground condition of the studies, the optimum over ``--seeds`` seeds at
 the study budgets (default and ``--quick``): min, max, spread, and the worst seed's gap to the best
-value any budget found. Every section prints the load average: timings on a loaded machine are
+value any budget found; ``--settings KEY=VALUE,...`` defines the budget ``custom``, the default one
+with those fields of ``OptimizeSettings`` replaced (a candidate budget, measured against the default
+in the same run). Every section prints the load average: timings on a loaded machine are
 not comparable to an idle one (compare the ratios measured in the same run).
 """
 
@@ -178,10 +181,12 @@ def continuation_order(conds):
 GRANULAR_CONDITIONS = [(8, 1.5, 1.0, 90.0), (8, 1.5, 0.0, 90.0), (8, 1.5, 1.5, 90.0)]
 
 
-def _run(cond, seed, budget, x0s, medium=None):
+def _run(cond, seed, budget, x0s, medium=None, custom=None):
     N, kf, ko, th = cond
     robot = Robot(n_joints=N, theta_max=np.radians(th))
     opt = optimizer_budget(budget == "quick", medium)
+    if budget == "custom":
+        opt = dataclasses.replace(opt, **(custom or {}))
     t = time.process_time()
     r = optimize_two_wave(robot, k_f=kf, k_o=ko, seed=seed, optimizer=opt, x0s=x0s, medium=parse_medium(medium))
     cpu = time.process_time() - t
@@ -191,7 +196,7 @@ def _run(cond, seed, budget, x0s, medium=None):
         r.history.get("confirmations", 0) < 2, x
 
 
-def spread(seeds: int, budgets, conds=None, medium=None):
+def spread(seeds: int, budgets, conds=None, medium=None, custom=None):
     """The seed-spread table: ``budgets`` among default, quick and cont (the default budget warm-
     started from the neighbours' optima, :func:`neighbours`); ``medium`` a spec (None: Coulomb, the
     hard-ground conditions; granular: :data:`GRANULAR_CONDITIONS` at the granular study's budget)."""
@@ -215,7 +220,8 @@ def spread(seeds: int, budgets, conds=None, medium=None):
                 x0s = None
                 if b == "cont":
                     x0s = [optima[(n, s)] for n in neighbours(cond, {k[0] for k in optima}) if optima.get((n, s)) is not None] or None
-                val, cpu, n_opt, warm, uns, x = _run(cond, s, "quick" if b == "quick" else "default", x0s, medium)
+                val, cpu, n_opt, warm, uns, x = _run(cond, s, b if b in ("quick", "custom") else "default", x0s,
+                                                     medium, custom)
                 if b == "cont":
                     optima[(cond, s)] = x
                 v.append(val)
@@ -256,6 +262,8 @@ def main():
                     "(cont: the default budget warm-started from the neighbouring conditions' optima)")
     ap.add_argument("--conditions", default="", help="spread: only these rows, as N:k_f:k_o:theta_max_deg "
                     "separated by commas (default: all 23)")
+    ap.add_argument("--settings", default="", help="spread: the budget 'custom', the default one with these "
+                    "OptimizeSettings fields replaced, as KEY=VALUE separated by commas (e.g. screen_iter=12)")
     ap.add_argument("--gaits", type=int, default=20, help="gradient: random gaits (default 20)")
     ap.add_argument("--medium", default="coulomb", help="timing, gradient, spread: the medium (default "
                     "coulomb; granular: the implicit gradient, and spread over the granular study's conditions)")
@@ -267,7 +275,13 @@ def main():
     else:
         conds = [tuple(float(v) if i else int(v) for i, v in enumerate(c.split(":")))
                  for c in args.conditions.split(",") if c] or None
-        spread(args.seeds, args.budgets.split(","), conds, None if args.medium == "coulomb" else args.medium)
+        custom = {}
+        for kv in filter(None, args.settings.split(",")):
+            k, v = kv.split("=", 1)
+            kind = type(getattr(OptimizeSettings(), k))  # the field's own type (int, float, str, bool)
+            custom[k] = v.lower() in ("1", "true", "yes") if kind is bool else kind(v)
+        spread(args.seeds, args.budgets.split(","), conds, None if args.medium == "coulomb" else args.medium,
+               custom)
 
 
 if __name__ == "__main__":
