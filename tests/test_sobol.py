@@ -32,3 +32,9 @@ def test_search_starts_equal_scipy_and_differ_by_seed():
     assert np.array_equal(a, reference(6, 6, 3)[:48])
     assert not np.array_equal(a, sobol_points(48, 6, 4))
     assert ((a >= 0) & (a < 1)).all() and len(np.unique(a[:, 0])) == 48  # a Sobol set: distinct
+
+
+def test_without_scipys_table_the_points_come_from_qmc(monkeypatch):
+    import omegaturn.design.sobol as sobol
+    monkeypatch.setattr(sobol, "_direction_numbers", lambda: None)  # a scipy that ships no table
+    assert np.array_equal(sobol.scrambled_sobol(6, 6, 3), reference(6, 6, 3))

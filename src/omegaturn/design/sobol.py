@@ -87,7 +87,7 @@ def scrambled_sobol(m: int, dim: int, seed: int) -> np.ndarray:
         Seed of the scramble.
     """
     table = _direction_numbers()
-    if table is None or dim > len(table[0]):  # pragma: no cover - scipy without its table
+    if table is None or dim > len(table[0]):  # a scipy without its table (or a huge dimension): its own
         from scipy.stats import qmc
         return qmc.Sobol(dim, scramble=True, seed=np.random.default_rng(seed)).random_base2(m)
     parent = np.random.default_rng(seed)
