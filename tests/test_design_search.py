@@ -131,8 +131,8 @@ def test_cli_bad_optimizer_input_is_one_line(capsys):
 def test_optimum_does_not_depend_on_the_blas_thread_count(tmp_path):
     """The same seed and budget give the same optimum, to the last bit, whether OpenBLAS may use one
     thread or all cores (SLSQP's rounding would otherwise depend on the machine: omegaturn._threads).
-    A search in a fresh process imports neither scipy.stats nor scipy.interpolate (about 0.5 and
-    0.3 s of CPU of every such process: the starts come from omegaturn.design.sobol)."""
+    A search in a fresh process imports neither scipy.stats nor scipy.interpolate (about 0.4 and
+    0.2 s of CPU of every such process: the starts come from omegaturn.design.sobol)."""
     import json
     import os
     import subprocess

@@ -4,7 +4,7 @@
 ``scipy.stats.qmc.Sobol`` is the reference: for the same seed this module draws the same points
 bit for bit (``tests/test_sobol.py`` compares them for dimensions 1 to 12, several sizes and
 seeds). It exists because ``from scipy.stats import qmc`` imports the whole of ``scipy.stats``
-(its distributions parse their docstrings at import): about 0.5 s of CPU in every process that
+(its distributions parse their docstrings at import): 0.4 to 0.6 s of CPU in every process that
 runs a search (an explorer job, a CLI command, a pool or Dask worker), for 48 points.
 
 The construction, as in scipy (``scipy/stats/_sobol.pyx``): the direction numbers of Joe and Kuo's

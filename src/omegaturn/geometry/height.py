@@ -241,7 +241,7 @@ class HeightFunction:
     @cached_property
     def _primitive(self):
         """Antiderivative along x2 of H_omega per column (a PPoly over axis 1) and its knots."""
-        from scipy.interpolate import CubicSpline  # here: about 0.3 s of CPU in every process that imports the design package
+        from scipy.interpolate import CubicSpline  # here: about 0.2 s of CPU in every process that imports the design package
 
         H = self.rotation
         x2 = self.x2
