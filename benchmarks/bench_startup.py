@@ -33,7 +33,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = str(ROOT / "examples" / "omega_turn.json")
-OPTIMIZE_OUT = os.path.join(tempfile.mkdtemp(prefix="bench_startup_"), "optimized.json")  # the bench's own file
+OPTIMIZE_OUT = "{out}"  # the optimize command's gait file: in a temporary folder that main() removes
 
 COMMANDS = {
     "base": ["-c", "import numpy, scipy, numba"],
@@ -78,9 +78,12 @@ def main(argv=None):
     args = ap.parse_args(argv)
     env = _env()
     times = {}
-    for name, cmd in COMMANDS.items():
-        wall(cmd, env)  # warm-up: numba cache, file cache
-        times[name] = statistics.median(wall(cmd, env) for _ in range(args.runs))
+    with tempfile.TemporaryDirectory(prefix="bench_startup_") as tmp:
+        out = os.path.join(tmp, "optimized.json")
+        for name, cmd in COMMANDS.items():
+            cmd = [out if a == OPTIMIZE_OUT else a for a in cmd]
+            wall(cmd, env)  # warm-up: numba cache, file cache
+            times[name] = statistics.median(wall(cmd, env) for _ in range(args.runs))
     base = times["base"]
     print(f"python {sys.version.split()[0]}, median of {args.runs} runs each")
     print(f"{'command':<15}{'wall s':>9}{'/ base':>9}")

@@ -241,7 +241,8 @@ class HeightFunction:
     @cached_property
     def _primitive(self):
         """Antiderivative along x2 of H_omega per column (a PPoly over axis 1) and its knots."""
-        from scipy.interpolate import CubicSpline  # here: about 0.2 s of CPU in every process that imports the design package
+        # here, not at import: about 0.2 s of CPU in every process that imports the design package
+        from scipy.interpolate import CubicSpline
 
         H = self.rotation
         x2 = self.x2
