@@ -125,6 +125,37 @@ def test_a_search_is_the_same_with_and_without_lockstep(monkeypatch):
     assert a.history["screens"] == b.history["screens"]
 
 
+def test_far_windows_measured_or_not_give_the_same_search(monkeypatch):
+    """A far clearance window (zero gradient row) is measured only until it is known to be far:
+    SLSQP reads its value only through max(-c, 0) and a zero multiplier, so every step is the same
+    (compared with ``==`` on the whole record), and windows were cut short (counted)."""
+    from omegaturn.design import problem as problem_module
+    from omegaturn.geometry import feasibility
+
+    robot = Robot(n_joints=8, theta_max=90 * DEG)
+    capped, wc = [0, 0], feasibility.window_clearance
+
+    def counting(theta, robot, window, above=np.inf):
+        m, k = wc(theta, robot, window, above)
+        capped[0] += int((m == above).sum())
+        capped[1] += len(m)
+        return m, k
+
+    monkeypatch.setattr(problem_module, "window_clearance", counting)
+    a = optimize_two_wave(robot, k_f=1.5, k_o=1.0, optimizer=SMALL, solver=SOLVER).to_dict()
+    assert 0.1 * capped[1] < capped[0] < capped[1]  # many windows far, not all
+    monkeypatch.setattr(problem_module, "CAP_FAR_WINDOWS", False)
+    b = optimize_two_wave(robot, k_f=1.5, k_o=1.0, optimizer=SMALL, solver=SOLVER).to_dict()
+    assert _untimed(a) == _untimed(b)
+
+
+def _untimed(d):
+    """A result's record without its times (wall clock)."""
+    if isinstance(d, dict):
+        return {k: _untimed(v) for k, v in d.items() if k != "time_s"}
+    return [_untimed(v) for v in d] if isinstance(d, list) else d
+
+
 @pytest.mark.skipif(not lockstep.available(problem()), reason="scipy without the reverse-communication SLSQP kernel")
 def test_the_implicit_path_batched_and_in_lockstep_is_the_same(monkeypatch):
     """Granular RFT (the implicit gradient): its balances solved together, its gradients in chunks

@@ -60,6 +60,14 @@ def test_window_clearance_is_the_window_minimum_and_first_argmin(window):
     assert np.array_equal(k, c.argmin(-1) + window * np.arange(len(c)))
     with pytest.raises(ValueError):
         window_clearance(theta[:-1], robot, 8 if window == 1 else window)
+    # From a level ``above`` (the optimizer's far windows): min(minimum, above), the minimum and
+    # its argmin exact wherever it is below the level, the run's first shape where it is not.
+    for q in (0.0, 0.3, 0.7, 1.0):
+        above = float(np.quantile(c.min(-1), q)) + (1e-9 if q == 1.0 else 0.0)
+        ma, ka = window_clearance(theta, robot, window, above)
+        below = c.min(-1) < above
+        assert np.array_equal(ma, np.minimum(c.min(-1), above)) and 0 < below.sum() + (q == 0.0) <= len(c)
+        assert np.array_equal(ka[below], k[below]) and np.array_equal(ka[~below], (window * np.arange(len(c)))[~below])
 
 @pytest.mark.parametrize("space", SPACES)
 def test_map_against_brute_force(space):

@@ -44,6 +44,10 @@ OVERSAMPLE = 4
 #: Clearance constraints above this (link lengths, 7 cm for the default robot) get no gradient in
 #: the local runs (see :meth:`Problem.constraints_and_jacobian`).
 FAR_CLEARANCE = 0.5
+#: With ``far``, a clearance window is measured only until it is known to be far (its value then
+#: ``far * (1 + 1e-9)``): SLSQP reads a positive constraint with a zero gradient row only through
+#: ``max(-c, 0)`` and a zero multiplier, so the runs take the same steps (docs/concepts/optimizer.md).
+CAP_FAR_WINDOWS = True
 
 
 @functools.lru_cache(maxsize=16)
@@ -197,10 +201,10 @@ class Problem:
         per-joint limits the joint is the one of smallest margin ``theta_max_i - |theta_i|``; the
         clearance by the chain rule ``d clearance / d theta . d theta / dx``, its joint-space
         gradient exact (:func:`clearance_gradient`; central differences where links penetrate).
-        With ``far`` (link lengths), clearance rows whose value exceeds it get a
-        zero row instead (the local runs pass :data:`FAR_CLEARANCE`: such a constraint is far
-        from active, SLSQP's subproblem treats it as inactive, and a step that breaks it anyway is
-        caught by the line search, which evaluates the constraints themselves).
+        With ``far`` (link lengths), clearance rows whose value exceeds it get a zero row instead
+        and a window above it the value ``far * (1 + 1e-9)`` (:data:`CAP_FAR_WINDOWS`; the local
+        runs pass :data:`FAR_CLEARANCE`: such a constraint is far from active, SLSQP's subproblem
+        treats it as inactive, and a step that breaks it anyway is caught by the line search).
 
         Parameters
         ----------
@@ -209,7 +213,7 @@ class Problem:
         extra : array_like or None
             E extra phases (rad), as in :meth:`constraints`.
         far : float or None
-            Clearance (link lengths) above which a row's gradient is set to zero (see above).
+            Clearance (link lengths) above which a row is far (see above).
         """
         c, jacobian = self.constraints_and_jacobian_later(x, extra, far=far)
         return c, jacobian()
@@ -226,7 +230,7 @@ class Problem:
         extra : array_like or None
             E extra phases (rad), as in :meth:`constraints`.
         far : float or None
-            Clearance (link lengths) above which a row's gradient is set to zero.
+            Clearance (link lengths) above which a row is far (:meth:`constraints_and_jacobian`).
         """
         return self.constraints_and_jacobians_later([x], extra, far=far)[0]
 
@@ -241,7 +245,7 @@ class Problem:
         extra : array_like or None
             E extra phases (rad), as in :meth:`constraints`, the same for every point.
         far : float or None
-            Clearance (link lengths) above which a row's gradient is set to zero.
+            Clearance (link lengths) above which a row is far (:meth:`constraints_and_jacobian`).
         """
         X = [np.asarray(x, dtype=float) for x in X]
         extra = np.zeros(0) if extra is None else np.asarray(extra, dtype=float)
@@ -251,9 +255,11 @@ class Problem:
         theta = self.family.shape_angles_batch(X, tau)  # (K, Td + E, N)
         jm = joint_limit_margin(theta, self.robot)
         rest = Td + np.arange(len(extra))  # the extra phases, each its own constraint
-        cw, kw = window_clearance(theta[:, :Td].reshape(K * Td, -1), self.robot, Td // W)  # window minima, where
-        ce = clearance(theta[:, Td:], self.robot)
         s = self.optimizer
+        above = (np.inf if far is None or not CAP_FAR_WINDOWS
+                 else s.min_clearance_m + SAFETY_M + far * (1.0 + 1e-9) * self.robot.link_length_m)
+        cw, kw = window_clearance(theta[:, :Td].reshape(K * Td, -1), self.robot, Td // W, above)  # window minima, where
+        ce = clearance(theta[:, Td:], self.robot)
         E = np.broadcast_to(rest, (K, len(rest)))
         kj = np.concatenate([jm[:, :Td].reshape(K, W, Td // W).argmin(-1) + np.arange(W) * (Td // W), E], axis=1)
         kc = np.concatenate([kw.reshape(K, W) - (np.arange(K) * Td)[:, None], E], axis=1)
@@ -407,8 +413,7 @@ class Problem:
         """
         X = np.array(X, dtype=float)
         lam = np.concatenate([[1.0], np.linspace(0.95, 0.05, 19)])
-        out = X.copy()
-        ok = np.zeros(len(X), dtype=bool)
+        out, ok = X.copy(), np.zeros(len(X), dtype=bool)
         if not verify:  # the points themselves in one batch, then the shrunk ones
             if len(X):
                 ok = self.feasible(X)
@@ -467,10 +472,7 @@ class Problem:
         hi = 1.0
         for _ in range(iters):
             mid = 0.5 * (lo + hi)
-            if self.verify(x_safe + mid * (x - x_safe))[0]:
-                lo = mid
-            else:
-                hi = mid
+            lo, hi = (mid, hi) if self.verify(x_safe + mid * (x - x_safe))[0] else (lo, mid)
         return x_safe + lo * (x - x_safe), lo
 
     def violated_phases(self, x) -> np.ndarray:

@@ -194,13 +194,15 @@ def _kernel(angle, centre, hl, hw, out):
 
 
 @_njit
-def _kernel_theta(theta, L, hl, hw, window, out, arg):
+def _kernel_theta(theta, L, hl, hw, window, out, arg, above):
     """The chain kinematics (link angles and centres in the shape frame, as
     :func:`omegaturn.robot.chain_kinematics`), then :func:`_kernel`'s minimum, for each shape, the
     chain's cosines and sines reused (the same numbers: ``cos`` of the same link angle); L (N+1,).
     ``window`` > 1: the minimum ``out[w]`` of each run of ``window`` shapes and the first shape
     ``arg[w]`` that has it (numpy's ``argmin``), each shape started from the run's minimum so far
-    (pairs that cannot go below it are skipped)."""
+    (pairs that cannot go below it are skipped), and each run from ``above`` (inf: the exact
+    minimum; finite: ``min(minimum, above)``, exact where the minimum is below ``above``, and a
+    run whose minimum is not keeps ``above`` and its first shape)."""
     M, N = theta.shape
     NL = N + 1
     R = np.empty(NL)
@@ -234,11 +236,11 @@ def _kernel_theta(theta, L, hl, hw, window, out, arg):
             fx -= L[i] * ct
             fy -= L[i] * st
         if window == 1:
-            out[m] = _shape_clearance(cen, ca, sa, hl, hw, R, prev, np.inf, sx, sy, cxA, cyA, cxB, cyB, ux, uy)
+            out[m] = _shape_clearance(cen, ca, sa, hl, hw, R, prev, above, sx, sy, cxA, cyA, cxB, cyB, ux, uy)
             continue
         w = m // window
         if m % window == 0:
-            out[w] = np.inf
+            out[w] = above
             arg[w] = m
         c = _shape_clearance(cen, ca, sa, hl, hw, R, prev, out[w], sx, sy, cxA, cyA, cxB, cyB, ux, uy)
         if c < out[w]:
@@ -257,17 +259,21 @@ def min_clearance_theta(theta: np.ndarray, link_length, link_width) -> np.ndarra
     L = link_lengths(link_length, N + 1)
     W = link_lengths(link_width, N + 1)
     out = np.empty(th.shape[0])
-    _kernel_theta(th, L, 0.5 * L, 0.5 * W, 1, out, np.empty(0, dtype=np.int64))
+    _kernel_theta(th, L, 0.5 * L, 0.5 * W, 1, out, np.empty(0, dtype=np.int64), np.inf)
     return out.reshape(lead)
 
 
-def window_min_clearance_theta(theta: np.ndarray, window: int, link_length, link_width):
+def window_min_clearance_theta(theta: np.ndarray, window: int, link_length, link_width,
+                               above: float = np.inf):
     """The minimum clearance (m) of each run of ``window`` consecutive shapes of ``theta`` (M, N)
     (M a multiple of ``window``) and the index of its first minimizing shape: the same numbers as
     ``c.reshape(-1, window).min(-1)`` and ``argmin`` of the shapes' clearances ``c``
     (:func:`min_clearance_theta`), faster (each shape is started from its run's minimum so far).
 
     link_length, link_width : float or (N+1,) per-link values (m).
+    above : a finite value gives ``min(minimum, above)`` instead, and the run's first shape where
+        the minimum is not below it: link pairs that cannot go below ``above`` are skipped from
+        the first shape on (for constraints that only matter below a level).
     """
     th = np.ascontiguousarray(theta, dtype=np.float64)
     M, N = th.shape
@@ -277,7 +283,7 @@ def window_min_clearance_theta(theta: np.ndarray, window: int, link_length, link
     out = np.empty(M // window)
     arg = np.empty(M // window, dtype=np.int64)
     if M:
-        _kernel_theta(th, L, 0.5 * L, 0.5 * link_lengths(link_width, N + 1), window, out, arg)
+        _kernel_theta(th, L, 0.5 * L, 0.5 * link_lengths(link_width, N + 1), window, out, arg, float(above))
     if window == 1:
         arg[:] = np.arange(M)
     return out, arg

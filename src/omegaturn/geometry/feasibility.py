@@ -51,7 +51,7 @@ def clearance(theta, robot: Robot) -> np.ndarray:
     return min_clearance_theta(theta, robot.lengths, robot.widths)
 
 
-def window_clearance(theta, robot: Robot, window: int) -> tuple[np.ndarray, np.ndarray]:
+def window_clearance(theta, robot: Robot, window: int, above: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
     """The minimum of :func:`clearance` over each run of ``window`` consecutive shapes of ``theta``
     (T, N) (T a multiple of ``window``) and the index of the run's first minimizing shape, the same
     numbers as ``c.reshape(-1, window).min(-1)`` and ``argmin`` (compiled: each shape is started
@@ -65,6 +65,9 @@ def window_clearance(theta, robot: Robot, window: int) -> tuple[np.ndarray, np.n
         The robot (link lengths and widths).
     window : int
         Shapes per run, a divisor of T.
+    above : float
+        Where finite, ``min(minimum, above)`` (m) instead, and the run's first shape where the
+        minimum is not below it; the link pairs that cannot go below it are not measured.
 
     Returns
     -------
@@ -78,9 +81,9 @@ def window_clearance(theta, robot: Robot, window: int) -> tuple[np.ndarray, np.n
         raise InputError(f"theta: expected shape (T, {robot.n_joints}), got {theta.shape}")
     if not HAVE_NUMBA:  # pragma: no cover
         c = self_collision_clearance(theta, robot).reshape(-1, window)
-        k = c.argmin(-1)
-        return c.min(-1), k + window * np.arange(len(k))
-    return window_min_clearance_theta(theta, window, robot.lengths, robot.widths)
+        k = np.where(c.min(-1) < above, c.argmin(-1), 0)
+        return np.minimum(c.min(-1), above), k + window * np.arange(len(k))
+    return window_min_clearance_theta(theta, window, robot.lengths, robot.widths, above)
 
 
 def phase_margins(theta, robot: Robot):
