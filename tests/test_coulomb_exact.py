@@ -315,3 +315,32 @@ def test_mirror_symmetry_and_mass_scale_invariance():
     # Quasi-static Coulomb motion does not depend on the weight (every force scales with it).
     heavy, _ = rotation_per_cycle(g, ROBOT.with_(link_mass_kg=7.0), solver=s)
     assert heavy == pytest.approx(rot[0], abs=1e-9)
+
+
+def test_the_solves_hessians_are_the_closed_form_at_the_solution():
+    """``solve_links(hessians=True)`` hands out the terms the solver last evaluated at each
+    solution (the implicit gradient's ``H``): the numbers of ``hessians`` at the same point and
+    smoothing speed, with ``==``, on warm-started and restarted steps (a still step, then a
+    moving one, restarts the warm start), with the solver polishing or not."""
+    from omegaturn.gaits import Serpenoid
+    from omegaturn.quasistatic._coulomb_links import hessians, solve_links
+
+    robot = Robot(n_joints=6)
+    tau = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    gaits = [TwoWave.example().replace(n_joints=6), Serpenoid.example().replace(n_joints=6)]
+    theta = np.stack([g.angles(tau) for g in gaits])
+    dtheta = np.stack([g.rates(tau) for g in gaits])
+    dtheta[0, 5:8] = 0.0  # still steps: xi = 0 and H = I, then a restart
+    s = SolverSettings()
+    el = link_elements(theta, dtheta, link_length=robot.link_length_m, masses=robot.masses, gravity=GRAVITY)
+    for polish in (False, True):
+        xi, res, H = solve_links(*el, link_length=robot.link_length_m, stages=s.eps_stages, tol=s.tol,
+                                 max_iter=s.max_iter, polish=polish, hessians=True)
+        xi2, res2 = solve_links(*el, link_length=robot.link_length_m, stages=s.eps_stages, tol=s.tol,
+                                max_iter=s.max_iter, polish=polish)
+        assert np.array_equal(xi, xi2) and np.array_equal(res, res2)
+        still = np.all(xi == 0.0, -1)
+        assert still[0, 5:8].all() and not still[1].any()
+        for k in range(len(gaits)):
+            ref = hessians(*(e[k] for e in el), xi[k], link_length=robot.link_length_m, eps_rel=s.eps_stages[-1])
+            assert np.array_equal(H[k], ref) and np.array_equal(H[k][still[k]], np.broadcast_to(np.eye(3), (still[k].sum(), 3, 3)))

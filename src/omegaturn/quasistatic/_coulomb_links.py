@@ -84,6 +84,8 @@ N_GAUSS = 6
 POLISH = 3
 POLISH_FLOOR = 1e-13
 _XG, _WG = np.polynomial.legendre.leggauss(N_GAUSS)
+#: The 3 x 3 entries as indices into a symmetric matrix's upper triangle (00 01 02 11 12 22).
+_SYM3 = np.array([0, 1, 2, 1, 3, 4, 2, 4, 5])
 
 
 _njit = njit
@@ -386,9 +388,13 @@ def _solve_one(c, t, uc, da, W, L, xi, st_eps, st_rtol, st_iters, length, speed,
 
 
 @_njit
-def _solve_all(c, t, uc, da, W, L, st_eps, st_rtol, st_iters, polish, xi_out, res_out):
-    """Solve every (gait, step). c, t, uc: (M, T, NL, 2); da, W: (M, T, NL); L: (NL,) lengths."""
+def _solve_all(c, t, uc, da, W, L, st_eps, st_rtol, st_iters, polish, xi_out, res_out, h_out):
+    """Solve every (gait, step). c, t, uc: (M, T, NL, 2); da, W: (M, T, NL); L: (NL,) lengths.
+    ``h_out`` (M, T, 6), unless empty: the Hessian's upper triangle at each solution, the terms the
+    solver last evaluated there (at the final smoothing speed: :func:`_hessians_all`'s numbers,
+    the same ``_eval`` at the same point), the identity at a still step."""
     M, T = c.shape[0], c.shape[1]
+    want_h = h_out.shape[0] > 0
     buf = np.empty(11)
     trial = np.empty(11)
     step = np.empty(3)
@@ -410,6 +416,9 @@ def _solve_all(c, t, uc, da, W, L, st_eps, st_rtol, st_iters, polish, xi_out, re
                 xi_out[m, k, 1] = 0.0
                 xi_out[m, k, 2] = 0.0
                 res_out[m, k] = 0.0
+                if want_h:
+                    for j in range(6):
+                        h_out[m, k, j] = 1.0 if j == 0 or j == 3 or j == 5 else 0.0
                 warm = False
                 continue
             if not warm:
@@ -419,6 +428,9 @@ def _solve_all(c, t, uc, da, W, L, st_eps, st_rtol, st_iters, polish, xi_out, re
             xi_out[m, k, 0] = xi[0]
             xi_out[m, k, 1] = xi[1]
             xi_out[m, k, 2] = xi[2]
+            if want_h:  # buf: the terms at the final xi and smoothing speed (see _solve_one)
+                for j in range(6):
+                    h_out[m, k, j] = buf[4 + j]
             warm = True
 
 
@@ -598,10 +610,12 @@ def link_integrals(c, t, uc, dalpha, load, length, xi, eps):
     return out[:, 0], dout, out[:, 1:4], H, out[:, 10]
 
 
-def solve_links(c, t, uc, dalpha, load, *, link_length, stages, tol, max_iter, polish=True):
+def solve_links(c, t, uc, dalpha, load, *, link_length, stages, tol, max_iter, polish=True,
+                hessians=False):
     """Body velocities from per-link elements (see :func:`link_elements`).
 
-    Returns xi (..., T, 3) and the relative residual (..., T).
+    Returns xi (..., T, 3) and the relative residual (..., T); with ``hessians`` also the Hessians
+    (..., T, 3, 3) at the solutions (:func:`hessians`' numbers, from the solver's last terms).
     """
     c = np.ascontiguousarray(c, dtype=np.float64)
     lead = c.shape[:-3]
@@ -617,9 +631,13 @@ def solve_links(c, t, uc, dalpha, load, *, link_length, stages, tol, max_iter, p
     cm = f2(c)
     xi = np.empty(cm.shape[:2] + (3,))
     res = np.empty(cm.shape[:2])
+    h6 = np.empty(cm.shape[:2] + (6,) if hessians else (0, 0, 6))
     _solve_all(cm, f2(t), f2(uc), f1(dalpha), f1(load), link_lengths(link_length, NL),
-               *schedule_arrays(stages, tol, max_iter), bool(polish), xi, res)
-    return xi.reshape(lead + (T, 3)), res.reshape(lead + (T,))
+               *schedule_arrays(stages, tol, max_iter), bool(polish), xi, res, h6)
+    if not hessians:
+        return xi.reshape(lead + (T, 3)), res.reshape(lead + (T,))
+    H = h6[..., _SYM3].reshape(lead + (T, 3, 3))  # upper triangle (00 01 02 11 12 22) -> 3 x 3
+    return xi.reshape(lead + (T, 3)), res.reshape(lead + (T,)), H
 
 
 def cycle_coulomb_exact(theta, dtheta, *, link_length, masses, gravity, support, stages, tol,

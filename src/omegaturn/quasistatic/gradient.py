@@ -163,10 +163,11 @@ class SolvedCycles:
         fw = power_of_two_inverse(robot.masses.sum() * GRAVITY)
         self.L = robot.link_length_m * fl
         self.masses = robot.masses * fw
-        self.elements = _coulomb_links.link_elements(theta, dtheta, link_length=self.L, masses=self.masses,
-                                                     gravity=GRAVITY)
-        self.xi, res = _coulomb_links.solve_links(*self.elements, link_length=self.L, stages=solver.eps_stages,
-                                                  tol=solver.tol, max_iter=solver.max_iter, polish=POLISH_FAST_PATH)
+        elements = _coulomb_links.link_elements(theta, dtheta, link_length=self.L, masses=self.masses,
+                                                gravity=GRAVITY)
+        self.xi, res, self.H = _coulomb_links.solve_links(
+            *elements, link_length=self.L, stages=solver.eps_stages, tol=solver.tol,
+            max_iter=solver.max_iter, polish=POLISH_FAST_PATH, hessians=True)  # H: d g / d xi, closed form
         h = 2 * np.pi / theta.shape[-2]
         self.rotation = np.array([float(self.xi[k, :, 2].sum() * h) for k in range(len(theta))])
         self.converged = np.array([bool(np.all(r <= solver.tol)) for r in res])
@@ -197,18 +198,16 @@ def cycle_gradients(items) -> list:
     list of (P,) arrays: d rotation / d p (rad per unit parameter), the same numbers for each item
     as when it is alone (every step is differentiated on its own; each gait's sum is taken alone).
     """
-    from . import _coulomb_links
     from ._coulomb_links_grad import direction_derivatives
     first = items[0][0]
     T = first.theta.shape[-2]
     cat = lambda get: np.concatenate([get(c)[k] for c, k, _, _ in items])  # noqa: E731 - (K T, ...)
     theta, dtheta, xi = cat(lambda c: c.theta), cat(lambda c: c.dtheta), cat(lambda c: c.xi)
-    elements = [np.concatenate([c.elements[j][k] for c, k, _, _ in items]) for j in range(5)]
     jac = [np.concatenate([np.asarray(it[j], dtype=float) for it in items], axis=1) for j in (2, 3)]
     eps_rel = first.solver.eps_stages[-1]
     dg, _ = direction_derivatives(theta, dtheta, *jac, link_length=first.L, masses=first.masses,
                                   gravity=GRAVITY, xi=xi, eps_rel=eps_rel, step=COMPLEX_STEP)  # (P, K T, 3)
-    H = _coulomb_links.hessians(*elements, xi, link_length=first.L, eps_rel=eps_rel)  # d g / d xi, closed form
+    H = cat(lambda c: c.H)  # d g / d xi at the solutions, from the solve (the closed form's numbers)
     still = np.all(xi == 0.0, -1)  # the kernel's steps without shape change: xi = 0, no derivative
     H[still] = np.eye(3)
     lam = np.linalg.solve(H, np.broadcast_to(np.array([0.0, 0.0, 1.0]), (len(xi), 3))[..., None])[..., 0]
