@@ -51,6 +51,9 @@ def test_batched_evaluations_are_the_single_ones_bit_for_bit():
         assert (many[k][0], many[k][1]) == (rot, ok)
         assert np.array_equal(grads[k], g()) and np.array_equal(many[k][2](), g())
         assert np.array_equal(cons[k][0], c) and np.array_equal(jacs[k], J())
+    # the Jacobians taken over all points at once are the per-point formulas' numbers
+    for k, (c, J) in enumerate(cons):
+        assert np.array_equal(jacs[k], _jacobian_one_point(pr, J))
     # the family's batched angles: the compiled kernel for K points, each as alone
     fam, tau = pr.family, np.linspace(0, 2 * np.pi, 17)
     th, dth, Jb, dJb = fam.angle_jacobian_batch(X, tau)
@@ -61,6 +64,25 @@ def test_batched_evaluations_are_the_single_ones_bit_for_bit():
         assert all(np.array_equal(a, b) for a, b in zip((th[k], dth[k], Jb[k], dJb[k]), single))
         assert np.array_equal(fam.shape_angles_batch(X, tau)[k], fam.shape_angles(x, tau))
         assert np.array_equal(Jr[k], fam.jacobian_at(x, tau, rows[k]))
+
+
+def _jacobian_one_point(pr, jc):
+    """The constraints' Jacobian of one point, written out row by row (the formulas that
+    ``constraint_jacobians`` evaluates over arrays of points)."""
+    from omegaturn.design.derivatives import clearance_gradient
+    _, x, tau, theta, kj, kc, cc, far = jc.args
+    J = pr.family.jacobian_at(x, tau, np.concatenate([kj, kc]))  # (D, 2 (W+E), N)
+    rows = []
+    for r, k in enumerate(kj):
+        i = int(np.abs(theta[k]).argmax())  # the extreme joint (a uniform robot)
+        rows.append(-np.sign(theta[k, i]) * J[:, r, i])
+    for r, k in enumerate(kc):
+        if far is not None and cc[r] > far:
+            rows.append(np.zeros(J.shape[0]))
+        else:
+            dc = clearance_gradient(theta[k][None], pr.robot)[0]
+            rows.append(np.einsum("mn,dmn->md", dc[None], J[:, len(kj) + r][:, None])[0] / pr.robot.link_length_m)
+    return np.array(rows)
 
 
 def test_an_invalid_candidate_fails_alone_in_a_batch():

@@ -99,7 +99,8 @@ class _ConstraintJacobian:
 def constraint_jacobians(jacobians) -> list:
     """The Jacobians of several points' constraints, their angle Jacobians and clearance
     gradients in one compiled call each (point by point, shape by shape: the same numbers as one
-    point at a time).
+    point at a time) and the rest in array operations over all the points (elementwise, and
+    each row's sum over the joints as ``einsum`` takes it for one point: the same numbers).
 
     Parameters
     ----------
@@ -110,25 +111,19 @@ def constraint_jacobians(jacobians) -> list:
     -------
     list of ndarray, each of shape (2 (W + E), D)
     """
-    problem, tau = jacobians[0].args[0], jacobians[0].args[2]
-    if any(jc.args[2] is not tau and not np.array_equal(jc.args[2], tau) for jc in jacobians):
-        return [j for jc in jacobians for j in constraint_jacobians([jc])]  # other extra phases
-    Js = problem.family.jacobian_at_batch([jc.args[1] for jc in jacobians], tau,
-                                          np.stack([np.concatenate([jc.args[4], jc.args[5]]) for jc in jacobians]))
-    parts = []
-    for jc, J in zip(jacobians, Js):
-        _, _, _, theta, kj, kc, cc, far = jc.args
-        Jj, Jc = J[:, :len(kj)], J[:, len(kj):]
-        i = _binding_joint(theta[kj], problem.robot)
-        gj = -np.sign(theta[kj, i])[:, None] * Jj[:, np.arange(len(kj)), i].T  # (W+E, D)
-        near = np.ones(len(kc), dtype=bool) if far is None else cc <= far
-        parts.append((Jc, gj, near, theta[kc[near]]))
+    problem, tau, far = jacobians[0].args[0], jacobians[0].args[2], jacobians[0].args[7]
+    if any((jc.args[2] is not tau and not np.array_equal(jc.args[2], tau)) or jc.args[7] != far for jc in jacobians):
+        return [j for jc in jacobians for j in constraint_jacobians([jc])]  # other extra phases or far
     robot = problem.robot
-    dc = clearance_gradient(np.concatenate([p[3] for p in parts]), robot)  # (sum M, N)
-    out, at = [], 0
-    for Jc, gj, near, th in parts:
-        gc = np.zeros((len(near), Jc.shape[0]))
-        gc[near] = np.einsum("mn,dmn->md", dc[at:at + len(th)], Jc[:, near, :])
-        at += len(th)
-        out.append(np.concatenate([gj, gc / robot.link_length_m]))
-    return out
+    theta, kj, kc, cc = (np.stack([jc.args[a] for jc in jacobians]) for a in (3, 4, 5, 6))
+    Js = problem.family.jacobian_at_batch([jc.args[1] for jc in jacobians], tau, np.concatenate([kj, kc], 1))
+    nj, at = kj.shape[1], np.arange(len(jacobians))[:, None]  # Js: (K, D, 2 nj, N)
+    thj = theta[at, kj]  # (K, nj, N): each row's binding joint, its sign and its angle's derivatives
+    i = _binding_joint(thj, robot)
+    Ji = np.take_along_axis(Js[:, :, :nj], i[:, None, :, None], -1)[..., 0]  # (K, D, nj)
+    gj = -np.sign(np.take_along_axis(thj, i[..., None], -1)[..., 0])[..., None] * Ji.transpose(0, 2, 1)
+    near = np.ones(cc.shape, dtype=bool) if far is None else cc <= far
+    dc = clearance_gradient(theta[at, kc][near], robot)  # (M, N), the near rows of every point in order
+    gc = np.zeros(gj.shape)
+    gc[near] = np.einsum("mn,mdn->md", dc, Js[:, :, nj:].transpose(0, 2, 1, 3)[near])
+    return list(np.concatenate([gj, gc / robot.link_length_m], axis=1))
