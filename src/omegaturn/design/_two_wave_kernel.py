@@ -39,15 +39,16 @@ def _kernel(x, tau, rows, jf, So, Co, theta, dtheta, J, dJ, want_theta, want_J, 
         uf = tp + phf
         uo = t + pho
         su = math.sin(uf)
-        cu = math.cos(uf)
         so = math.sin(uo)
-        co = math.cos(uo)
         gs = g + su
-        dAf = a * cu
         os_ = 1.0 + so
-        dAm = Ao * co
         Af = a * gs
         Am = Ao * os_
+        derivs = want_J or want_rates
+        cu = math.cos(uf) if derivs else 0.0  # the rest for the derivatives only
+        co = math.cos(uo) if derivs else 0.0
+        dAf = a * cu
+        dAm = Ao * co
         d2Af = -a * su
         for i in range(N):
             pf = tp + jf[i]
@@ -55,7 +56,7 @@ def _kernel(x, tau, rows, jf, So, Co, theta, dtheta, J, dJ, want_theta, want_J, 
             s_o = So[k, i]
             if want_theta:
                 theta[r, i] = Af * Sf + Am * s_o
-            if not (want_J or want_rates):
+            if not derivs:
                 continue
             Cf = math.cos(pf)
             J5 = dAf * Sf + Af * Cf
