@@ -5,7 +5,7 @@ import pytest
 
 from omegaturn.io import load_gait
 from omegaturn.media import Viscous
-from omegaturn.quasistatic import SolverSettings, rotation_per_cycle
+from omegaturn.quasistatic import SolverSettings, rotation_per_cycle, simulate
 
 EXAMPLES = ["omega_turn", "offset_turn", "serpenoid"]
 
@@ -23,14 +23,26 @@ def test_default_resolution_is_within_a_tenth_of_a_degree(name, examples_dir):
     assert abs(np.degrees(default - fine)) < 0.1
 
 
-def test_time_step_convergence_is_second_order(examples_dir):
+def test_time_step_convergence_rotation_spectral_displacement_second_order(examples_dir):
     # With a smooth force law (viscous) the quadrature along the links is exact enough that the
-    # time-step error of the SE(2) midpoint integrator shows alone. (Under Coulomb friction the
-    # kink of |v| along a link makes the quadrature error dominate; see the test above.)
+    # time-step error shows alone. (Under Coulomb friction the kink of |v| along a link makes the
+    # quadrature error dominate; see the test above.) The rotation per cycle is the sum of the
+    # steps' turning rates at their midpoints, the midpoint rule of a smooth periodic function
+    # over its period: its error falls faster than any power of the step (measured: 4.8e-3 deg at
+    # 16 steps, 2.4e-7 at 32, below 1e-12 at 64). The displacement composes the steps in SE(2),
+    # which does not commute: second order (measured ratios 4.00 and 4.01 per halving).
     gait, robot = load_gait(examples_dir / "omega_turn.json")
     law = Viscous(1.0, 2.0)
     r = {n: np.degrees(rotation_per_cycle(gait, robot, law, SolverSettings(n_steps=n, n_quad=4))[0])
          for n in (16, 32, 64, 1024)}
     e16, e32, e64 = (abs(r[n] - r[1024]) for n in (16, 32, 64))
-    # Second order: halving the step should cut the error by about 4; ask for > 3.
-    assert e16 / e32 > 3 and e32 / e64 > 3
+    # Spectral: one halving cuts the error by far more than a power law of order 4 would (16);
+    # at 64 steps it is at rounding (1e-12 deg, a thousand times the 1e-15 relative of a sum
+    # of 64 terms of about one degree).
+    assert e16 > 1e-4 and e16 / e32 > 1e3 and e64 < 1e-9
+    d = {n: simulate(gait, robot, law, SolverSettings(n_steps=n, n_quad=4)) for n in (64, 128, 256, 4096)}
+    assert all(d[n].solver.n_steps == n for n in d)  # no refinement: each at its own step
+    e = [abs(d[n].displacement_m_per_cycle - d[4096].displacement_m_per_cycle) for n in (64, 128, 256)]
+    # Second order: halving the step cuts the error by 4; 3.5 to 4.5 leaves room for the
+    # reference's own error (1/256 of e64) and the next order's term.
+    assert e[0] > 1e-7 and 3.5 < e[0] / e[1] < 4.5 and 3.5 < e[1] / e[2] < 4.5
