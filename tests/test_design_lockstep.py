@@ -237,3 +237,24 @@ def test_full_runs_in_lockstep_are_the_runs_alone():
     together, alone = lockstep.run_lockstep(jobs), [run_local(j) for j in jobs]
     assert [_strip(r) for r in together] == [_strip(r) for r in alone]
     assert all("did not converge" in r["message"] for r in together)
+
+
+def test_a_point_is_verified_once_per_problem(monkeypatch):
+    """A search asks for the fine check of the same point more than once (a screen's end before
+    and in its shrinking, a run's end before its repair): computed once, handed out as a copy,
+    and the memo is not part of the problem's identity (equality, cache key, a pickle's value)."""
+    import pickle
+
+    from omegaturn._jobs import canonical
+    from omegaturn.design import problem as problem_module
+
+    pr = problem()
+    key, calls, gm = canonical(pr), [], problem_module.gait_margins
+    monkeypatch.setattr(problem_module, "gait_margins", lambda *a, **k: calls.append(1) or gm(*a, **k))
+    x = points(pr, 1)[0]
+    first = pr.verify(x)
+    first[1]["self_collision_clearance_m"] = -1.0  # the caller's copy
+    again = pr.verify(x.copy())
+    assert len(calls) == 1 and again[1]["self_collision_clearance_m"] != -1.0
+    assert again == problem().verify(x) and len(calls) == 2  # a fresh problem computes the same
+    assert canonical(pr) == key and pr == problem() and pickle.loads(pickle.dumps(pr)) == pr

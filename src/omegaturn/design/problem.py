@@ -1,16 +1,15 @@
 """The constrained turning problem: objective, constraints and the fine feasibility check.
 
-A :class:`Problem` is immutable and picklable (a family, a robot, a medium and two settings), so
-it travels to worker processes by value. It holds no counter: every function that simulates gaits
-adds what it simulated to a :class:`Tally` owned by its caller (one per local run, created where
-that run executes), and the engine returns the counts in its results.
+A :class:`Problem` is immutable and picklable (a family, a robot, a medium and two settings), so it
+travels to worker processes by value. It holds no counter: every function that simulates gaits adds
+what it simulated to a :class:`Tally` owned by its caller (one per local run, where it executes).
 
 Constraints at every instant are enforced in two stages:
 
 * during the search, on a dense phase grid (``phase_samples * OVERSAMPLE`` phases in
   ``constraint_windows`` windows, each window's minimum one constraint, plus the phases an exchange
-  step adds; fewer, wider windows keep SLSQP's subproblem small), with
-  small safety margins ``SAFETY_RAD`` / ``SAFETY_M`` so that the optimum also passes
+  step adds; fewer, wider windows keep SLSQP's subproblem small), with small safety margins
+  ``SAFETY_RAD`` / ``SAFETY_M`` so that the optimum also passes
 * the final check, :func:`verify`, on ``verify_samples`` phases with zoomed minima
   (:func:`omegaturn.geometry.feasibility.gait_margins`).
 """
@@ -42,12 +41,12 @@ SAFETY_M = 1e-4
 #: Dense constraint phases per constraint window (see :meth:`Problem.constraints`).
 OVERSAMPLE = 4
 #: Clearance constraints above this (link lengths, 7 cm for the default robot) get no gradient in
-#: the local runs (see :meth:`Problem.constraints_and_jacobian`).
+#: the local runs (see :meth:`Problem.constraints_and_jacobian`). With ``far``, a window is measured
+#: only until it is known to be far (its value then ``far * (1 + 1e-9)``): SLSQP reads a positive
+#: constraint with a zero gradient row only through ``max(-c, 0)`` and a zero multiplier, so the
+#: runs take the same steps (docs/concepts/optimizer.md).
 FAR_CLEARANCE = 0.5
-#: With ``far``, a clearance window is measured only until it is known to be far (its value then
-#: ``far * (1 + 1e-9)``): SLSQP reads a positive constraint with a zero gradient row only through
-#: ``max(-c, 0)`` and a zero multiplier, so the runs take the same steps (docs/concepts/optimizer.md).
-CAP_FAR_WINDOWS = True
+CAP_FAR_WINDOWS = True  # False: every window measured in full (the tests compare both)
 
 
 @functools.lru_cache(maxsize=16)
@@ -73,11 +72,11 @@ class Failure(RuntimeError):
         return cls(f"force balance did not converge at a candidate (x = {np.round(x, 4).tolist()})")
 
 
+@dataclass
 class Tally:
     """Gaits simulated by one caller (never shared between processes)."""
 
-    def __init__(self):
-        self.n = 0
+    n: int = 0
 
 
 @dataclass(frozen=True)
@@ -362,10 +361,8 @@ class Problem:
         if not todo:
             return out
         th, dth, J, dJ = self.family.angle_jacobian_batch([out[i] for i in todo], _grid(self.solver.n_steps, True))
-        if self.gradient_path == "implicit":
-            cycles = ImplicitCycles(th, dth, self.robot, self.medium, self.solver)
-        else:
-            cycles = SolvedCycles(th, dth, self.robot, self.solver)
+        cycles = (ImplicitCycles(th, dth, self.robot, self.medium, self.solver) if self.gradient_path == "implicit"
+                  else SolvedCycles(th, dth, self.robot, self.solver))
         for k, i in enumerate(todo):
             out[i] = (float(cycles.rotation[k]), bool(cycles.converged[k]), LaterGradient(cycles, k, J[k], dJ[k]))
         return out
@@ -385,18 +382,21 @@ class Problem:
         return np.atleast_1d(rot), np.atleast_1d(ok)
 
     def verify(self, x) -> tuple[bool, dict]:
-        """The fine check of ``x``: (requirements met, margins dict in degrees and metres).
+        """The fine check of ``x``: (requirements met, margins dict in degrees and metres), once per point
+        (a search asks again; the memo is no field: not in equality or cache keys).
 
         Parameters
         ----------
         x : array_like
             Parameter vector, shape (D,) (SI units: rad for angles).
         """
-        g = self.family.gait(np.asarray(x, dtype=float))
-        m = gait_margins(g, self.robot, n_phase=self.optimizer.verify_samples)
-        ok = (m.joint_limit_margin >= self.optimizer.min_joint_margin
-              and m.clearance >= self.optimizer.min_clearance_m)
-        return bool(ok), m.to_dict()
+        x = np.asarray(x, dtype=float)
+        memo = self.__dict__.setdefault("_verified", {})
+        if (key := x.tobytes()) not in memo:
+            m = gait_margins(self.family.gait(x), self.robot, n_phase=self.optimizer.verify_samples)
+            memo[key] = (bool(m.joint_limit_margin >= self.optimizer.min_joint_margin
+                              and m.clearance >= self.optimizer.min_clearance_m), m.to_dict())
+        return memo[key][0], dict(memo[key][1])
 
     def shrink_to_feasible(self, X, *, verify: bool = False):
         """Pull each point towards its neutral point until the phase-sampled constraints hold.
@@ -464,9 +464,9 @@ class Problem:
         lo : float
             Smallest step searched, in [0, 1].
         """
-        if self.verify(x)[0]:
-            return np.asarray(x, dtype=float), 1.0
         x, x_safe = np.asarray(x, dtype=float), np.asarray(x_safe, dtype=float)
+        if self.verify(x)[0]:
+            return x, 1.0
         if lo > 0 and not self.verify(x_safe + lo * (x - x_safe))[0]:
             return x, lo
         hi = 1.0
