@@ -169,8 +169,8 @@ class SolvedCycles:
             *elements, link_length=self.L, stages=solver.eps_stages, tol=solver.tol,
             max_iter=solver.max_iter, polish=POLISH_FAST_PATH, hessians=True)  # H: d g / d xi, closed form
         h = 2 * np.pi / theta.shape[-2]
-        self.rotation = np.array([float(self.xi[k, :, 2].sum() * h) for k in range(len(theta))])
-        self.converged = np.array([bool(np.all(r <= solver.tol)) for r in res])
+        self.rotation = self.xi[:, :, 2].sum(axis=1) * h  # each gait's sum as alone (the same pairwise sum)
+        self.converged = np.all(res <= solver.tol, axis=1)
 
     @staticmethod
     def gradients(items) -> list:
