@@ -111,7 +111,7 @@ def main():
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; targets (issue 12): "
           f"full <= 120 s, --quick <= 30 s on 2 cores from an empty cache")
     print(f"machine speed now: one N = 8 hard-ground optimization takes {_reference_cpu_s():.2f} s CPU (the README's "
-          f"optimizer row: 0.94-1.14 s); this shared machine's speed varied by up to half between runs hours "
+          f"optimizer row: 0.89-1.00 s); this shared machine's speed varied by up to half between runs hours "
           f"apart, so compare two trees run one after the other, not numbers from different hours")
     with tempfile.TemporaryDirectory() as tmp:
         cache = Path(tmp) / "cache"
