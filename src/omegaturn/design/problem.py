@@ -72,11 +72,11 @@ class Failure(RuntimeError):
         return cls(f"force balance did not converge at a candidate (x = {np.round(x, 4).tolist()})")
 
 
-@dataclass
 class Tally:
     """Gaits simulated by one caller (never shared between processes)."""
 
-    n: int = 0
+    def __init__(self):
+        self.n = 0
 
 
 @dataclass(frozen=True)
