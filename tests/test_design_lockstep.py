@@ -171,6 +171,28 @@ def test_far_windows_measured_or_not_give_the_same_search(monkeypatch):
     assert _untimed(a) == _untimed(b)
 
 
+@pytest.mark.parametrize("far", [-0.1, 0.0, 1e-12, 0.2, 0.5])
+def test_a_far_window_is_above_far_and_a_near_one_exact(monkeypatch, far):
+    """Whatever ``far`` (even none above zero): the rows at or below it have their exact values
+    and gradients, and a window cut short reports a value above ``far`` with a zero row."""
+    from omegaturn.design import problem as problem_module
+
+    pr = problem(n_joints=8, theta_max=90 * DEG)
+    X, extra = points(pr, 6, seed=5), np.array([1.1])
+    capped = [(c, J()) for c, J in pr.constraints_and_jacobians_later(X, extra, far=far)]
+    monkeypatch.setattr(problem_module, "CAP_FAR_WINDOWS", False)
+    exact = [(c, J()) for c, J in pr.constraints_and_jacobians_later(X, extra, far=far)]
+    W = pr.windows + len(extra)  # the joint rows, then the clearance rows
+    n_near = 0
+    for (c, J), (c0, J0) in zip(capped, exact):
+        near = c0[W:] <= far
+        n_near += near.sum()
+        assert np.array_equal(c[:W], c0[:W]) and np.array_equal(J[:W], J0[:W])
+        assert np.array_equal(c[W:][near], c0[W:][near]) and np.array_equal(J[W:][near], J0[W:][near])
+        assert np.all(c[W:][~near] > far) and not J[W:][~near].any() and not J0[W:][~near].any()
+    assert n_near > 0
+
+
 def _untimed(d):
     """A result's record without its times (wall clock)."""
     if isinstance(d, dict):

@@ -42,7 +42,7 @@ SAFETY_M = 1e-4
 OVERSAMPLE = 4
 #: Clearance constraints above this (link lengths, 7 cm for the default robot) get no gradient in
 #: the local runs (see :meth:`Problem.constraints_and_jacobian`). With ``far``, a window is measured
-#: only until it is known to be far (its value then ``far * (1 + 1e-9)``): SLSQP reads a positive
+#: only until it is known to be far (its value then just above ``far``): SLSQP reads a positive
 #: constraint with a zero gradient row only through ``max(-c, 0)`` and a zero multiplier, so the
 #: runs take the same steps (docs/concepts/optimizer.md).
 FAR_CLEARANCE = 0.5
@@ -201,7 +201,7 @@ class Problem:
         clearance by the chain rule ``d clearance / d theta . d theta / dx``, its joint-space
         gradient exact (:func:`clearance_gradient`; central differences where links penetrate).
         With ``far`` (link lengths), clearance rows whose value exceeds it get a zero row instead
-        and a window above it the value ``far * (1 + 1e-9)`` (:data:`CAP_FAR_WINDOWS`; the local
+        and (far > 0) a window above it a value just above ``far`` (:data:`CAP_FAR_WINDOWS`; the local
         runs pass :data:`FAR_CLEARANCE`: such a constraint is far from active, SLSQP's subproblem
         treats it as inactive, and a step that breaks it anyway is caught by the line search).
 
@@ -255,8 +255,8 @@ class Problem:
         jm = joint_limit_margin(theta, self.robot)
         rest = Td + np.arange(len(extra))  # the extra phases, each its own constraint
         s = self.optimizer
-        above = (np.inf if far is None or not CAP_FAR_WINDOWS
-                 else s.min_clearance_m + SAFETY_M + far * (1.0 + 1e-9) * self.robot.link_length_m)
+        above = (np.inf if far is None or not far > 0 or not CAP_FAR_WINDOWS  # a far row's value: far + 1e-9 far
+                 else s.min_clearance_m + SAFETY_M + (far + max(1e-9 * far, 1e-9)) * self.robot.link_length_m)
         cw, kw = window_clearance(theta[:, :Td].reshape(K * Td, -1), self.robot, Td // W, above)  # window minima, where
         ce = clearance(theta[:, Td:], self.robot)
         E = np.broadcast_to(rest, (K, len(rest)))
