@@ -255,7 +255,7 @@ class Problem:
         jm = joint_limit_margin(theta, self.robot)
         rest = Td + np.arange(len(extra))  # the extra phases, each its own constraint
         s = self.optimizer
-        above = (np.inf if far is None or not far > 0 or not CAP_FAR_WINDOWS  # a far row's value: far + 1e-9 far
+        above = (np.inf if far is None or not far > 0 or not CAP_FAR_WINDOWS  # a far row's value: just above far
                  else s.min_clearance_m + SAFETY_M + (far + max(1e-9 * far, 1e-9)) * self.robot.link_length_m)
         cw, kw = window_clearance(theta[:, :Td].reshape(K * Td, -1), self.robot, Td // W, above)  # window minima, where
         ce = clearance(theta[:, Td:], self.robot)
