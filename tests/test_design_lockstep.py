@@ -103,6 +103,14 @@ def test_feasible_is_the_sign_of_the_constraints():
     ok = pr.feasible(X)
     assert np.array_equal(ok, pr.constraints(gaits).min(axis=-1) >= 0)
     assert 0 < ok.sum() < len(X)  # both kinds are there: the test could fail
+    # the clearance is measured only below the requirement: the same sign, with and without one
+    # (11 cm: 5 of the candidates pass the joint limits and fail the clearance, 19 pass both)
+    import dataclasses
+    for req, n_clear in ((0.0, 0), (0.11, 5)):
+        p2 = dataclasses.replace(pr, optimizer=dataclasses.replace(SMALL, min_clearance_m=req))
+        C, W = p2.constraints(gaits), p2.windows
+        assert np.array_equal(p2.feasible(X), C.min(axis=-1) >= 0)
+        assert ((C[:, :W].min(-1) >= 0) & (C[:, W:].min(-1) < 0)).sum() == n_clear
     assert pr.feasible([]).shape == (0,)
     # the two-wave family's angles of points, without building the gaits: the gaits' numbers
     fam = pr.family

@@ -161,9 +161,9 @@ class Problem:
     def feasible(self, X) -> np.ndarray:
         """Whether the gait of each point ``X`` (K, D) passes the search's constraints on the dense
         grid: the booleans ``constraints(gaits(X)).min(axis=-1) >= 0`` (K,), with the clearance
-        (the costly half) computed only for the gaits whose joint-limit margins pass, and the
-        angles by the family's :meth:`~.parameters.GaitFamily.angles_at` (the two-wave family's
-        without building the gaits). Raises Failure as :meth:`gaits` does.
+        (the costly half) only for the gaits whose joint-limit margins pass, each gait's minimum
+        measured only below the requirement (+1e-9 m: the same sign), and the angles by the family's
+        :meth:`~.parameters.GaitFamily.angles_at` (without building gaits). Raises Failure as :meth:`gaits` does.
 
         Parameters
         ----------
@@ -185,8 +185,8 @@ class Problem:
         ok = (jm - s.min_joint_margin - SAFETY_RAD).min(axis=-1, initial=np.inf) >= 0
         idx = np.flatnonzero(ok)
         if len(idx):
-            cw = window_clearance(theta[idx].reshape(len(idx) * Td, -1), self.robot, Td // W)[0].reshape(len(idx), W)
-            ok[idx] = ((cw - s.min_clearance_m - SAFETY_M) * (1.0 / self.robot.link_length_m)).min(axis=-1) >= 0
+            cw = window_clearance(theta[idx].reshape(len(idx) * Td, -1), self.robot, Td, s.min_clearance_m + SAFETY_M + 1e-9)[0]
+            ok[idx] = ((cw - s.min_clearance_m - SAFETY_M) * (1.0 / self.robot.link_length_m)) >= 0
         return ok
 
     def constraints_and_jacobian(self, x, extra=None, *, far: float | None = None
