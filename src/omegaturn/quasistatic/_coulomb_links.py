@@ -602,11 +602,7 @@ def link_integrals(c, t, uc, dalpha, load, length, xi, eps):
     dout = np.empty(P)
     _link_integrals_all(c, b(t, (P, 2)), b(uc, (P, 2)), b(dalpha, (P,)), b(load, (P,)),
                         b(length, (P,)), b(xi, (P, 3)), b(eps, (P,)), out, dout)
-    H = np.empty((P, 3, 3))
-    idx = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)]
-    for k, (i, j) in enumerate(idx):
-        H[:, i, j] = out[:, 4 + k]
-        H[:, j, i] = out[:, 4 + k]
+    H = out[:, 4 + _SYM3].reshape(P, 3, 3)
     return out[:, 0], dout, out[:, 1:4], H, out[:, 10]
 
 

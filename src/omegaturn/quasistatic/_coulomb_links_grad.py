@@ -204,7 +204,7 @@ def _derivatives(theta, dtheta, thJ, dthJ, L, masses, gravity, xi, eps_rel, step
 def direction_derivatives(theta, dtheta, theta_jac, dtheta_jac, *, link_length, masses, gravity, xi,
                           eps_rel, step, method: str = "forward"):
     """Derivatives of the links' force and torque ``g`` (T, 3) of one cycle along P shape
-    directions (the Hessian ``dg/dxi`` comes in closed form from ``_coulomb_links.hessians``).
+    directions (the Hessian ``dg/dxi`` comes in closed form from the solve, ``_coulomb_links.solve_links(hessians=True)``).
 
     Parameters
     ----------

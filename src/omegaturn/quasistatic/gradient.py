@@ -24,7 +24,8 @@ link elements in the mean frame, eq. (1) and the chain kinematics, *and* the smo
 depends on the shape) is evaluated by forward-mode differentiation of the closed-form link
 integrals (compiled, :mod:`._coulomb_links_grad`: each step's values once, the P directions'
 tangents alongside, branches chosen as the kernel chooses them), and ``H`` by the kernel's closed
-forms (:func:`._coulomb_links.hessians`, the Newton Hessian; equal to the complex step's to 5e-16
+forms (the Newton Hessian the solve last evaluated at each solution, ``solve_links(hessians=True)``:
+:func:`._coulomb_links.hessians`' numbers; equal to the complex step's to 5e-16
 relative, measured when it replaced three complex directions). The same module keeps the complex
 step (the integrals written for complex arguments, ``Im g(q + i h dq) / h`` with ``h = 1e-30``;
 ``method="complex"``), the former default: the two agree to 5e-15 of the largest derivative
