@@ -235,3 +235,34 @@ def test_few_amplitudes_step_on_floats_bit_for_bit():
             v_ref = p10 * dyn.x + p11 * dyn.v + g1 * f
             dyn.step(0.02, f)
             assert np.array_equal(dyn.x, x_ref) and np.array_equal(dyn.v, v_ref)
+
+
+@pytest.mark.parametrize("jacobian", ["sines", "parameters"])
+@pytest.mark.parametrize("gait", [OMEGA, Geometric(n_joints=7, k_f=1.5, a_f=30 * D, gamma=0.5, phi_f=0.0,
+                                                   A_o=30 * D, phi_o=0.3, psi=1.0),
+                                  Offset(n_joints=6, k=1.5, A=45 * D, kappa=20 * D), "frequency"])
+def test_open_loop_ticks_are_the_steps_bit_for_bit(gait, jacobian):
+    """``open_loop_ticks`` (a trial's open-loop commands, all ticks at once) gives what ``step``
+    gives tick by tick, bit for bit and sign bit for sign bit, commands and amplitudes, with one
+    limit and per-joint limits tight enough to clip (40 deg); a compliant controller is refused."""
+    from omegaturn.control import open_loop_ticks
+    from omegaturn.gaits import FrequencyTurn
+    if gait == "frequency":
+        gait = FrequencyTurn(n_joints=8, k_h=1.5, A_h=45 * D, k_v=1.0, A_v=20 * D)
+    N = gait.n_joints
+    t = ticks(cycles=2)
+    for lim in (40 * D, np.linspace(30, 90, N) * D):
+        c = AdmittanceController(gait, period_s=10.0, theta_max=lim, settings=RAW.with_(compliant=False,
+                                                                                          jacobian=jacobian))
+        cmds, amps = open_loop_ticks(c, t)
+        ref, ref_amps = [], []
+        for tk in t:
+            ref.append(c.step(tk, np.full(N, 0.7)))
+            ref_amps.append(c.amplitudes)
+        ref, ref_amps = np.array(ref), np.array(ref_amps)
+        assert cmds.shape == (len(t), N) and amps.shape == ref_amps.shape
+        assert np.array_equal(cmds, ref) and np.array_equal(np.signbit(cmds), np.signbit(ref))
+        assert np.array_equal(amps, ref_amps)
+        assert np.any(np.abs(ref) == np.broadcast_to(lim, ref.shape))  # the limits were met
+    with pytest.raises(ValueError, match="open-loop controller"):
+        open_loop_ticks(AdmittanceController(gait, period_s=10.0, theta_max=lim, settings=RAW), t)

@@ -148,6 +148,60 @@ def test_pitch_hook_drives_pitch_joints():
     assert abs(res.qpos[-1, m.joint("pitch_2").qposadr[0]]) < 0.02  # the others stay flat
 
 
+def test_open_loop_trial_commands_computed_at_once_change_nothing(monkeypatch):
+    """A trial computes an open-loop controller's commands and the nominal pitch wave for every tick
+    at once. The same trials with them asked tick by tick, as before (``step`` per tick; a pitch hook
+    that answers one phase at a time), record the same arrays, bit for bit: a two-wave gait on a peg
+    board and the frequency turn, whose pitch joints carry its vertical wave."""
+    from dataclasses import dataclass
+
+    import omegaturn.sim.trial as trial_module
+    from omegaturn.gaits import FrequencyTurn
+    from omegaturn.sim.trial import ARRAYS
+
+    @dataclass(frozen=True)
+    class OnePhase(FrequencyTurn):  # the same wave, one phase at a time (float() refuses an array)
+        def pitch_angles(self, tau):
+            return FrequencyTurn.pitch_angles(self, float(tau))
+
+    asked = []
+
+    @dataclass(frozen=True)
+    class Asked(FrequencyTurn):  # the same wave, noting the phases it is asked for
+        def pitch_angles(self, tau):
+            asked.append(np.array(tau))
+            return FrequencyTurn.pitch_angles(self, tau)
+
+    def per_tick(ctrl, t):
+        cmds = [ctrl.step(tk, np.zeros(ctrl.gait.n_joints)).copy() for tk in t.tolist()]
+        ctrl.reset()
+        return np.array(cmds), np.array([ctrl.basis.amplitudes(ctrl.phase(tk)) for tk in t.tolist()])
+
+    freq = dict(n_joints=8, k_h=1.5, A_h=45 * D, k_v=1.0, A_v=20 * D)
+    runs = [(OMEGA, PegBoard(spacing_bl=0.3)), (Asked(**freq), None)]
+    sim = SimSettings(period_s=3.0, cycles=1)  # not a power of two: a reordered phase formula rounds differently
+    at_once = [run_trial(g, Robot(), *([env] if env else []), sim=sim, seed=2) for g, env in runs]
+    # the phases of every tick at once, as the controller's phase(t) gives them one by one
+    ctrl = trial_module.AdmittanceController(runs[1][0], period_s=3.0, theta_max=math.pi,
+                                             settings=trial_module.OPEN_LOOP)
+    phases = [a for a in asked if a.ndim == 1]
+    assert len(phases) == 1 and np.array_equal(phases[0], [ctrl.phase(k / 50.0) for k in range(151)])
+    monkeypatch.setattr(trial_module, "open_loop_ticks", per_tick)
+    runs[1] = (OnePhase(**freq), None)
+    by_tick = [run_trial(g, Robot(), *([env] if env else []), sim=sim, seed=2) for g, env in runs]
+    for a, b in zip(at_once, by_tick):
+        for name in ARRAYS + ("qpos", "nominal_amplitudes"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    pitch = at_once[1].qpos[:, build_pitch_index(runs[1][0])]
+    assert np.abs(pitch).max() > 10 * D  # the vertical wave ran
+
+
+def build_pitch_index(gait):
+    from omegaturn.sim import build_scene
+    m = build_scene(gait, Robot(), sim=SHORT).model
+    return [m.joint(f"pitch_{i}").qposadr[0] for i in range(1, gait.n_joints + 1)]
+
+
 def test_progress_callback_and_deprecated_settings_alias():
     calls = []
     ts = run_trials(OMEGA, Robot(), trials=2, seed=3, sim=SHORT, workers=1,

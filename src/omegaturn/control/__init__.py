@@ -53,6 +53,7 @@ with M = I, B = 8 I, K = 8 I and A_0 = [45, 45] deg. Our choices where the paper
 
 from .admittance import (PAPER_GAINS, AdmittanceController, AdmittanceSettings, AmplitudeDynamics,
                          WaveBasis, nominal_gait, wave_basis)
+from .open_loop import open_loop_ticks
 
 __all__ = ["AdmittanceSettings", "AmplitudeDynamics", "WaveBasis", "wave_basis",
-           "nominal_gait", "AdmittanceController", "PAPER_GAINS"]
+           "nominal_gait", "AdmittanceController", "PAPER_GAINS", "open_loop_ticks"]

@@ -35,7 +35,7 @@ import numpy as np
 
 from .._fsio import atomic_path, write_text
 from .._validate import InputError, show
-from ..control import AdmittanceController, AdmittanceSettings, nominal_gait
+from ..control import AdmittanceController, AdmittanceSettings, nominal_gait, open_loop_ticks
 from ..gaits.base import Gait
 from ..robot import Robot
 from .environments import Environment, FlatGround, Layout
@@ -255,26 +255,37 @@ _ARRAYS = ARRAYS  # older private name
 
 
 def _pitch_commands(gait, tau, n, links=None):
-    """Pitch commands for the model's pitch joints. ``links``: the link of each pitch joint
-    (``RobotNames.pitch_links``) when some links have no pitch joint; the gait's angles are then
-    those of links 0..N (or 1..N) and the model's are picked from them."""
+    """Pitch commands for the model's pitch joints, ``tau.shape + (n,)``. ``links``: the link of each
+    pitch joint (``RobotNames.pitch_links``) when some links have no pitch joint; the gait's angles
+    are then those of links 0..N (or 1..N) and the model's are picked from them. A ``pitch_angles``
+    that takes one phase at a time (refuses an array, or answers one phase's angles) is asked phase
+    by phase."""
+    tau = np.asarray(tau, dtype=float)
     f = getattr(gait, "pitch_angles", None)
     if f is None:
-        return np.zeros(n)
-    p = np.asarray(f(np.asarray(tau)), dtype=float)
+        return np.zeros(tau.shape + (n,))
+    try:
+        p = np.asarray(f(tau), dtype=float)
+    except (TypeError, ValueError):
+        if not tau.ndim:
+            raise
+        p = None
+    if tau.ndim and (p is None or p.ndim != tau.ndim + 1):
+        return np.array([_pitch_commands(gait, x, n, links) for x in tau.ravel().tolist()]).reshape(tau.shape + (n,))
+    lead, head = tau.shape, np.zeros(tau.shape + (1,))
     if links is not None and len(links) != gait.n_joints + 1:
-        full = np.concatenate([[0.0], p]) if p.shape == (gait.n_joints,) else p
-        if full.shape != (gait.n_joints + 1,):
+        full = np.concatenate([head, p], axis=-1) if p.shape == lead + (gait.n_joints,) else p
+        if full.shape != lead + (gait.n_joints + 1,):
             raise InputError(f"pitch_angles: expected {gait.n_joints} or {gait.n_joints + 1} angles, "
-                             f"got shape {p.shape}")
-        return full[list(links)]
-    if p.shape == (n - 1,):
+                             f"got shape {p.shape[tau.ndim:]}")
+        return full[..., list(links)]
+    if p.shape == lead + (n - 1,):
         # The paper's layout (omegaturn.gaits.frequency, omegaturn.export): N pitch joints, pitch
         # joint i inside link i; the head link's pitch joint of this model is held at zero.
-        return np.concatenate([[0.0], p])
-    if p.shape != (n,):
+        return np.concatenate([head, p], axis=-1)
+    if p.shape != lead + (n,):
         raise InputError(f"pitch_angles: expected {n} angles (pitch joints 0..N) or {n - 1} "
-                         f"(pitch joints 1..N), got shape {p.shape}")
+                         f"(pitch joints 1..N), got shape {p.shape[tau.ndim:]}")
     return p
 
 
@@ -313,6 +324,14 @@ def _simulate_ticks(scene, ctrl, pr: Probes, monitor: StabilityMonitor, sim: Sim
     r_bb, r_mk, r_theta, r_qpos, r_cmd, r_torque, r_ext, r_amp, r_nom = (
         rec[key] for key in ("backbone", "markers", "theta", "qpos", "theta_cmd", "torque", "tau_ext", "amplitudes",
                              "nominal"))
+    # The nominal pitch wave, and open loop the whole command, are functions of time alone: computed
+    # for every tick at once (the same numbers as tick by tick: tests/test_control.py, test_sim_runner.py).
+    times = np.arange(n_ticks + 1) / rate
+    pitch = _pitch_commands(nominal, 2 * math.pi * times / ctrl.period_s, n_pitch, pitch_links) if n_pitch_cmd \
+        else None
+    open_loop = not ctrl.settings.compliant
+    if open_loop:
+        cmds, amps = open_loop_ticks(ctrl, times)
     step = ctrl.step
     kern = _tick_kernels()
     ok, record = kern.state_ok, kern.record_tick
@@ -323,11 +342,15 @@ def _simulate_ticks(scene, ctrl, pr: Probes, monitor: StabilityMonitor, sim: Sim
         if k and not ok(*views):  # the state after the last step; the full check words the message
             stable = monitor.check(t)
         tau_meas = sensordata[torque_adr]  # fancy indexing: a copy
-        cmd = step(t, tau_meas)
+        if open_loop:  # step(t, tau_meas) ignores the torques; its deviation and tau_ext stay zero
+            cmd, amp = cmds[k], amps[k]
+        else:
+            cmd = step(t, tau_meas)
+            amp = ctrl.amplitudes
         ctrl_in[yaw_act] = cmd
         if n_pitch_cmd:
-            ctrl_in[pitch_act] = _pitch_commands(nominal, ctrl.phase(t), n_pitch, pitch_links)
-        record(k, site_xpos, bb_ids, mk_ids, qpos, yaw_q, cmd, tau_meas, ctrl.tau_ext, ctrl.amplitudes,
+            ctrl_in[pitch_act] = pitch[k]
+        record(k, site_xpos, bb_ids, mk_ids, qpos, yaw_q, cmd, tau_meas, ctrl.tau_ext, amp,
                ctrl.deviation, r_bb, r_mk, r_theta, r_qpos, r_cmd, r_torque, r_ext, r_amp, r_nom)
         record_contacts(rec, k, m, d, pr, force6)
         if not stable or k == n_ticks:
