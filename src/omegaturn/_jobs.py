@@ -305,6 +305,8 @@ def _group(jobs, cache, kind):
     (identical jobs run once; without a cache, jobs that cannot be written down are each their own)."""
     if cache is not None:
         keys = [cache.key(kind, j) for j in jobs]
+    elif len(jobs) < 2:  # nothing to merge (a search's one lockstep part): no key to write down
+        keys = [str(i) for i in range(len(jobs))]
     else:
         try:
             keys = [_dumps(canonical(j)) for j in jobs]
