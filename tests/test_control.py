@@ -266,3 +266,6 @@ def test_open_loop_ticks_are_the_steps_bit_for_bit(gait, jacobian):
         assert np.any(np.abs(ref) == np.broadcast_to(lim, ref.shape))  # the limits were met
     with pytest.raises(ValueError, match="open-loop controller"):
         open_loop_ticks(AdmittanceController(gait, period_s=10.0, theta_max=lim, settings=RAW), t)
+    for bad, why in ((t[None], rf"shape \(1, {len(t)}\)"), (t[::-1], "backwards"), (np.r_[t, np.nan], "not finite")):
+        with pytest.raises(ValueError, match=f"t: expected finite, non-decreasing times .*{why}"):
+            open_loop_ticks(c, bad)

@@ -148,16 +148,19 @@ def test_pitch_hook_drives_pitch_joints():
     assert abs(res.qpos[-1, m.joint("pitch_2").qposadr[0]]) < 0.02  # the others stay flat
 
 
-def test_open_loop_trial_commands_computed_at_once_change_nothing(monkeypatch):
+def test_open_loop_trial_commands_computed_at_once_change_nothing():
     """A trial computes an open-loop controller's commands and the nominal pitch wave for every tick
-    at once. The same trials with them asked tick by tick, as before (``step`` per tick; a pitch hook
-    that answers one phase at a time), record the same arrays, bit for bit: a two-wave gait on a peg
-    board and the frequency turn, whose pitch joints carry its vertical wave."""
+    at once. The same trials run tick by tick, through the compliant branch of the loop (``step``
+    every tick, with a deadband no torque reaches: the deviation stays zero) and a pitch hook that
+    answers one phase at a time, record the same arrays, bit for bit: a two-wave gait on a peg board,
+    and the frequency turn, whose pitch joints carry its vertical wave, on the default robot and on
+    the paper's 16-module robot (pitch joints in links 1..7 only: the ``links`` path)."""
     from dataclasses import dataclass
 
-    import omegaturn.sim.trial as trial_module
     from omegaturn.gaits import FrequencyTurn
-    from omegaturn.sim.trial import ARRAYS
+    from omegaturn.robots import preset
+    from omegaturn.sim import OPEN_LOOP, build_scene
+    from omegaturn.sim.trial import ARRAYS, AdmittanceController
 
     @dataclass(frozen=True)
     class OnePhase(FrequencyTurn):  # the same wave, one phase at a time (float() refuses an array)
@@ -172,34 +175,76 @@ def test_open_loop_trial_commands_computed_at_once_change_nothing(monkeypatch):
             asked.append(np.array(tau))
             return FrequencyTurn.pitch_angles(self, tau)
 
-    def per_tick(ctrl, t):
-        cmds = [ctrl.step(tk, np.zeros(ctrl.gait.n_joints)).copy() for tk in t.tolist()]
-        ctrl.reset()
-        return np.array(cmds), np.array([ctrl.basis.amplitudes(ctrl.phase(tk)) for tk in t.tolist()])
-
-    freq = dict(n_joints=8, k_h=1.5, A_h=45 * D, k_v=1.0, A_v=20 * D)
-    runs = [(OMEGA, PegBoard(spacing_bl=0.3)), (Asked(**freq), None)]
+    paper = preset("paper-16")
+    freq = dict(k_h=1.5, A_h=45 * D, k_v=1.0, A_v=20 * D)
     sim = SimSettings(period_s=3.0, cycles=1)  # not a power of two: a reordered phase formula rounds differently
-    at_once = [run_trial(g, Robot(), *([env] if env else []), sim=sim, seed=2) for g, env in runs]
-    # the phases of every tick at once, as the controller's phase(t) gives them one by one
-    ctrl = trial_module.AdmittanceController(runs[1][0], period_s=3.0, theta_max=math.pi,
-                                             settings=trial_module.OPEN_LOOP)
-    phases = [a for a in asked if a.ndim == 1]
-    assert len(phases) == 1 and np.array_equal(phases[0], [ctrl.phase(k / 50.0) for k in range(151)])
-    monkeypatch.setattr(trial_module, "open_loop_ticks", per_tick)
-    runs[1] = (OnePhase(**freq), None)
-    by_tick = [run_trial(g, Robot(), *([env] if env else []), sim=sim, seed=2) for g, env in runs]
-    for a, b in zip(at_once, by_tick):
+    inert = OPEN_LOOP.with_(compliant=True, torque_reference="raw", deadband_nm=1e3, filter_s=0.0)
+    cases = [(OMEGA, OMEGA, Robot(), PegBoard(spacing_bl=0.3)),
+             (Asked(n_joints=8, **freq), OnePhase(n_joints=8, **freq), Robot(), None),
+             (Asked(n_joints=paper.n_joints, **freq), OnePhase(n_joints=paper.n_joints, **freq), paper, None)]
+    for fast, slow, robot, env in cases:
+        kw = dict(sim=sim, seed=2, **({"environment": env} if env else {}))
+        a = run_trial(fast, robot, **kw)
+        b = run_trial(slow, robot, control=inert, **kw)
         for name in ARRAYS + ("qpos", "nominal_amplitudes"):
             assert np.array_equal(getattr(a, name), getattr(b, name)), name
-    pitch = at_once[1].qpos[:, build_pitch_index(runs[1][0])]
-    assert np.abs(pitch).max() > 10 * D  # the vertical wave ran
+        if fast is not OMEGA:
+            m = build_scene(fast, robot, sim=sim).model
+            pitch = a.qpos[:, [m.joint(i).qposadr[0] for i in range(m.njnt) if m.joint(i).name.startswith("pitch_")]]
+            assert np.abs(pitch).max() > 10 * D  # the vertical wave ran
+    # the phases of every tick at once, as the controller's phase(t) gives them one by one
+    ctrl = AdmittanceController(cases[1][0], period_s=3.0, theta_max=math.pi, settings=OPEN_LOOP)
+    rows = [x for x in asked if x.ndim == 1]
+    assert len(rows) == 2 and np.array_equal(rows[0], [ctrl.phase(k / 50.0) for k in range(151)])
 
 
-def build_pitch_index(gait):
-    from omegaturn.sim import build_scene
-    m = build_scene(gait, Robot(), sim=SHORT).model
-    return [m.joint(f"pitch_{i}").qposadr[0] for i in range(1, gait.n_joints + 1)]
+def test_pitch_commands_for_many_phases_are_the_one_phase_answers():
+    """``_pitch_commands`` asks a gait for every phase at once, and phase by phase where the gait's
+    ``pitch_angles`` takes one phase at a time: it refuses an array, always answers one phase's
+    angles, builds a list per joint (an (angles, phases) answer, here with as many phases as
+    angles), or mixes the phases (``np.any``). Every answer is the stack of the one-phase answers,
+    bit for bit, with and without a links subset; a wrong angle count is named as before."""
+    from dataclasses import dataclass
+
+    from omegaturn.gaits import FrequencyTurn
+    from omegaturn.sim.trial import _pitch_commands
+
+    @dataclass(frozen=True)
+    class Floats(FrequencyTurn):
+        def pitch_angles(self, tau):
+            return FrequencyTurn.pitch_angles(self, float(tau))
+
+    @dataclass(frozen=True)
+    class Constant(FrequencyTurn):
+        def pitch_angles(self, tau):
+            return np.linspace(0.1, 0.2, self.n_joints)
+
+    @dataclass(frozen=True)
+    class PerJoint(FrequencyTurn):
+        def pitch_angles(self, tau):
+            return np.array([self.A_v * np.sin(tau + 0.4 * i) for i in range(1, self.n_joints + 1)])
+
+    @dataclass(frozen=True)
+    class Mixed(FrequencyTurn):
+        def pitch_angles(self, tau):
+            return FrequencyTurn.pitch_angles(self, tau) * (2.0 if np.any(np.sin(tau) > 0.9) else 1.0)
+
+    freq = dict(n_joints=8, k_h=1.5, A_h=45 * D, k_v=1.0, A_v=20 * D)
+    taus = np.linspace(0.0, 2 * np.pi, 8)  # as many phases as angles: the per-joint answer is square
+    for cls in (FrequencyTurn, Floats, Constant, PerJoint, Mixed):
+        g = cls(**freq)
+        for n, links in ((9, None), (7, (1, 2, 3, 5, 6, 7, 8))):
+            got = _pitch_commands(g, taus, n, links)
+            want = np.array([_pitch_commands(g, x, n, links) for x in taus.tolist()])
+            assert got.shape == (8, n) and np.array_equal(got, want), (cls.__name__, links)
+
+    @dataclass(frozen=True)
+    class Five(FrequencyTurn):
+        def pitch_angles(self, tau):
+            return np.zeros(np.shape(tau) + (5,))
+
+    with pytest.raises(ValueError, match=r"pitch_angles: expected 9 angles .* got shape \(5,\)"):
+        _pitch_commands(Five(**freq), taus, 9)
 
 
 def test_progress_callback_and_deprecated_settings_alias():

@@ -25,12 +25,14 @@ __all__ = ["open_loop_ticks"]
 def open_loop_ticks(controller, t) -> tuple[np.ndarray, np.ndarray]:
     """The commands and wave amplitudes an open-loop controller gives at times ``t``.
 
+    The controller is not changed (``step`` would advance its clock and amplitudes).
+
     Parameters
     ----------
     controller : AdmittanceController
         With ``settings.compliant`` False (a compliant controller's commands depend on the torques).
     t : array_like, shape (K,)
-        Times since the gait started (s).
+        Times since the gait started (s), not decreasing (as ``step`` requires of its calls).
 
     Returns
     -------
@@ -41,8 +43,13 @@ def open_loop_ticks(controller, t) -> tuple[np.ndarray, np.ndarray]:
     """
     if controller.settings.compliant:
         raise InputError("controller: open_loop_ticks needs an open-loop controller (compliant is false)")
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or not np.all(np.isfinite(t)) or not np.all(np.diff(t) >= 0):
+        why = (f"got shape {t.shape}" if t.ndim != 1 else "got a value that is not finite"
+               if not np.all(np.isfinite(t)) else "they go backwards")
+        raise InputError(f"t: expected finite, non-decreasing times (s) in one row; {why}")
     basis, gait = controller.basis, controller.gait
-    tau = 2 * math.pi * np.asarray(t, dtype=float) / controller.period_s  # as AdmittanceController.phase
+    tau = 2 * math.pi * t / controller.period_s  # as AdmittanceController.phase
     sp = basis._spatial
     if basis._two_wave:  # WaveBasis.sines and .profiles, per row
         S = np.empty(tau.shape + (2, sp[0].shape[0]))

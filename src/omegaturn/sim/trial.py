@@ -257,21 +257,27 @@ _ARRAYS = ARRAYS  # older private name
 def _pitch_commands(gait, tau, n, links=None):
     """Pitch commands for the model's pitch joints, ``tau.shape + (n,)``. ``links``: the link of each
     pitch joint (``RobotNames.pitch_links``) when some links have no pitch joint; the gait's angles
-    are then those of links 0..N (or 1..N) and the model's are picked from them. A ``pitch_angles``
-    that takes one phase at a time (refuses an array, or answers one phase's angles) is asked phase
-    by phase."""
+    are then those of links 0..N (or 1..N) and the model's are picked from them. For an array of
+    phases the gait is asked once for all of them; a ``pitch_angles`` that does not answer
+    ``tau.shape + (angles,)`` with first and last rows equal to its one-phase answers (one that takes
+    one phase at a time: refuses an array, answers one phase's angles, or mixes the phases) is
+    asked phase by phase, as before."""
     tau = np.asarray(tau, dtype=float)
     f = getattr(gait, "pitch_angles", None)
     if f is None:
         return np.zeros(tau.shape + (n,))
-    try:
+    if tau.ndim:
+        try:
+            p = np.asarray(f(tau), dtype=float)
+            one = [np.asarray(f(np.asarray(x)), dtype=float) for x in (tau.flat[0], tau.flat[-1])]
+            whole = (p.ndim == tau.ndim + 1 and p.shape[:tau.ndim] == tau.shape
+                     and all(np.array_equal(r, o) for r, o in zip(p.reshape(-1, p.shape[-1])[[0, -1]], one)))
+        except Exception:  # the phase-by-phase path below raises what a real error raises
+            whole = False
+        if not whole:
+            return np.array([_pitch_commands(gait, x, n, links) for x in tau.ravel().tolist()]).reshape(tau.shape + (n,))
+    else:
         p = np.asarray(f(tau), dtype=float)
-    except (TypeError, ValueError):
-        if not tau.ndim:
-            raise
-        p = None
-    if tau.ndim and (p is None or p.ndim != tau.ndim + 1):
-        return np.array([_pitch_commands(gait, x, n, links) for x in tau.ravel().tolist()]).reshape(tau.shape + (n,))
     lead, head = tau.shape, np.zeros(tau.shape + (1,))
     if links is not None and len(links) != gait.n_joints + 1:
         full = np.concatenate([head, p], axis=-1) if p.shape == lead + (gait.n_joints,) else p
