@@ -333,8 +333,7 @@ def _simulate_ticks(scene, ctrl, pr: Probes, monitor: StabilityMonitor, sim: Sim
     # The nominal pitch wave, and open loop the whole command, are functions of time alone: computed
     # for every tick at once (the same numbers as tick by tick: tests/test_control.py, test_sim_runner.py).
     times = np.arange(n_ticks + 1) / rate
-    pitch = _pitch_commands(nominal, 2 * math.pi * times / ctrl.period_s, n_pitch, pitch_links) if n_pitch_cmd \
-        else None
+    pitch = _pitch_commands(nominal, ctrl.phase(times), n_pitch, pitch_links) if n_pitch_cmd else None
     open_loop = not ctrl.settings.compliant
     if open_loop:
         cmds, amps = open_loop_ticks(ctrl, times)
