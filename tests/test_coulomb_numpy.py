@@ -149,13 +149,16 @@ def test_cli_simulate_does_not_load_numba():
 
 
 def test_long_jobs_switch_to_the_compiled_kernel_with_the_same_numbers():
-    # The twin's budget (NUMPY_LINKS_BUDGET time steps per process): 80 one-gait solves of 64 steps
-    # are 5120 steps, so the first ones run on the twin, the later ones load numba, and every
-    # answer is the same to 1e-9 deg (both polish to the same minimizer).
+    # The twin's budget (NUMPY_LINKS_BUDGET time steps per process, here set to 5 one-gait solves of
+    # 64 steps: the rule is the same for any budget, and the default's 64 twin solves cost seconds):
+    # the first solves run on the twin, a later one loads numba, and every answer is the same to
+    # 1e-9 deg (both polish to the same minimizer).
     code = ("import sys, json\n"
             "from omegaturn import TwoWave, Robot, simulate\n"
+            "from omegaturn.quasistatic import balance\n"
+            "balance.NUMPY_LINKS_BUDGET = 5 * 64\n"
             "g = TwoWave.example(); r = Robot(n_joints=g.n_joints); out = []\n"
-            "for i in range(80):\n"
+            "for i in range(12):\n"
             "    out.append(('numba' in sys.modules, simulate(g, r).rotation_deg_per_cycle))\n"
             "print(json.dumps(out))\n")
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
@@ -163,6 +166,7 @@ def test_long_jobs_switch_to_the_compiled_kernel_with_the_same_numbers():
     assert run.returncode == 0, run.stderr
     out = json.loads(run.stdout)
     loaded = [a for a, _ in out]
-    assert not loaded[0] and loaded[-1]  # twin first, compiled kernel once the budget is spent
+    assert loaded == [False] * loaded.count(False) + [True] * loaded.count(True)  # one switch, never back
+    assert 2 <= loaded.count(False) <= 6 and loaded.count(True) >= 6  # twin first, compiled once the budget is spent
     rots = np.array([b for _, b in out])
     assert np.abs(rots - rots[0]).max() <= 1e-9

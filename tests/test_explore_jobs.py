@@ -80,3 +80,26 @@ def test_optimize_keeps_a_per_link_robot():
     t = ExplorerState()
     t.load_text(__import__("json").dumps(job.result["gait"]), name="opt")
     assert t.robot == preset("paper-16") and t.robot_label == "paper-16"  # not flattened to its mean link
+
+
+def _probe(payload, progress):
+    """A job that reports what its process found: numba and a compiled kernel already loaded (a
+    warm fork server), and Ctrl-C's disposition."""
+    import signal
+    import sys
+
+    from omegaturn.quasistatic import _coulomb_links
+    return {"numba": "numba" in sys.modules, "kernel_signatures": len(_coulomb_links._solve_all.signatures),
+            "sigint_default": signal.getsignal(signal.SIGINT) is signal.SIG_DFL}
+
+
+def test_jobs_are_forked_from_a_warm_server():
+    import sys
+    if not sys.platform.startswith("linux"):
+        pytest.skip("jobs are spawned (and start cold) outside Linux")
+    job = BackgroundJob(_probe, {}, kind="probe")
+    _wait(job)
+    assert job.error is None, job.error
+    # a spawned process would have imported neither numba nor the kernel (warm_up failed: 0 signatures)
+    assert job.result == {"numba": True, "kernel_signatures": 1, "sigint_default": True}
+    assert job._p._popen.__class__.__name__ == "Popen" and type(job._p).__name__ == "ForkServerProcess"

@@ -1,8 +1,14 @@
 """Long actions of the explorer in a background process: optimize, MuJoCo trial.
 
-A :class:`BackgroundJob` runs a module-level worker ``fn(payload, progress) -> dict`` in a fresh
-(spawned) process, so the page stays responsive while it computes and a cancel stops it at once
-(the process is terminated; nothing it computed is kept). Progress follows the package's one
+A :class:`BackgroundJob` runs a module-level worker ``fn(payload, progress) -> dict`` in its own
+process, so the page stays responsive while it computes and a cancel stops it at once (the process
+is terminated; nothing it computed is kept). Job processes are forked from one fork server
+(multiprocessing's ``forkserver`` start method, on Linux; ``spawn`` elsewhere): a fresh,
+single-threaded process, started with the explorer (:func:`start_job_server`), that has imported
+the workers' modules and loaded their compiled kernels once (:func:`warm_up`), so a job starts in
+about 0.1 s instead of paying 1-1.5 s of imports and kernel loads (forking the threaded server itself
+would not be safe). The fork server ignores Ctrl-C and ends when the explorer does; a job gets
+Ctrl-C's default action. Progress follows the package's one
 contract, ``progress(done, total, note)``; the worker's calls travel back through a queue and
 :meth:`BackgroundJob.poll` collects them. Payloads and results are plain JSON-like data (gait-file
 mappings, lists of numbers), never pickled library objects.
@@ -13,13 +19,19 @@ Errors stay one line: an ``InputError`` is shown as its message; any other excep
 
 from __future__ import annotations
 
+import importlib.util
 import multiprocessing as mp
 import queue as _queue
+import signal
 import sys
+import threading
 import time
 import traceback
 
-__all__ = ["BackgroundJob", "optimize_worker", "mujoco_worker"]
+__all__ = ["BackgroundJob", "optimize_worker", "mujoco_worker", "start_job_server", "warm_up"]
+
+#: What the fork server imports before it forks any job (:mod:`omegaturn.explore._preload`).
+PRELOAD = ("omegaturn.explore._preload",)
 
 
 def _child(fn, payload, q):
@@ -39,6 +51,58 @@ def _child(fn, payload, q):
         q.put(("error", f"{payload.get('kind', 'job')} failed: {type(e).__name__}: {msg}"[:300]))
 
 
+def _context():
+    """The job processes' start method: the fork server with :data:`PRELOAD` on Linux, else
+    ``spawn`` (macOS's system libraries are not safe to fork once loaded, which is why Python
+    spawns there by default)."""
+    if not sys.platform.startswith("linux") or "forkserver" not in mp.get_all_start_methods():
+        return mp.get_context("spawn")
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(list(PRELOAD))
+    return ctx
+
+
+def start_job_server() -> None:
+    """Start the fork server of the job processes now, if it is not running (``omegaturn explore``
+    does at start-up, so that its warm-up overlaps the first page load instead of the first job).
+
+    From the main thread it is started with Ctrl-C ignored, a disposition it keeps until its
+    warm-up has ended (a Ctrl-C for the explorer never interrupts it half-way, which would print
+    a traceback). Nothing to do outside Linux (jobs are spawned there).
+    """
+    ctx = _context()
+    if ctx.get_start_method() != "forkserver":
+        return
+    from multiprocessing import forkserver
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        forkserver.ensure_running()
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, old)
+
+
+def _quiet(done, total, note=""):
+    pass
+
+
+def warm_up() -> None:
+    """Import the workers' modules and load their compiled kernels: a small optimization of the
+    template's example and, where MuJoCo is installed, a short trial (the fork server runs this
+    once, :mod:`omegaturn.explore._preload`). Best effort: a failure is one line on stderr and
+    means only that jobs start cold (a job then reports its own error)."""
+    try:
+        from .inputs import ExplorerInputs
+        gait = ExplorerInputs.example().file_dict()
+        optimize_worker({"gait": gait, "n_starts": 2, "n_local": 1, "n_steps": 16}, _quiet)
+        if importlib.util.find_spec("mujoco") is not None:
+            mujoco_worker({"gait": gait, "cycles": 1, "period_s": 0.5, "max_frames": 2}, _quiet)
+    except Exception as e:  # noqa: BLE001 - a warm-up must not stop the server from forking jobs
+        print(f"omegaturn explore: the job processes' warm-up failed ({type(e).__name__}: "
+              f"{str(e)[:200]}); jobs start cold", file=sys.stderr)
+
+
 class BackgroundJob:
     """One worker run in its own process (see the module docstring).
 
@@ -49,7 +113,7 @@ class BackgroundJob:
     ----------
     fn : callable
         A module-level worker ``fn(payload, progress) -> dict`` (e.g. :func:`optimize_worker`);
-        it must be importable by the spawned process.
+        it must be importable by the job process.
     payload : dict
         The worker's input, plain JSON-like data; it is passed with ``kind`` added.
     kind : str
@@ -63,7 +127,8 @@ class BackgroundJob:
         self.error = None
         self.cancelled = False
         self.t0 = time.perf_counter()
-        ctx = mp.get_context("spawn")
+        start_job_server()
+        ctx = _context()
         self._q = ctx.Queue()
         self._p = ctx.Process(target=_child, args=(fn, dict(payload, kind=kind), self._q), daemon=True)
         self._p.start()

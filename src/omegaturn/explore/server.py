@@ -4,6 +4,7 @@ Tornado server on 127.0.0.1 unless a host is given."""
 from __future__ import annotations
 
 from .app import ExplorerApp
+from .jobs import start_job_server
 from .state import ExplorerInputs
 
 __all__ = ["serve"]
@@ -50,6 +51,7 @@ def serve(inputs: ExplorerInputs | None = None, *, port: int = 5006, host: str =
     url = f"http://{'[::1]' if host == '::1' else host}:{port}/"
     server = pn.serve({"/": page}, port=port, address=host, show=False, title="omegaturn explorer",
                       websocket_origin=origins, start=False, verbose=False, print_url=False)
+    start_job_server()  # the job processes' fork server warms up while the first page loads
     if ready is not None:
         ready(url)
     server.start()
