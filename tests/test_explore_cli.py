@@ -3,6 +3,7 @@
 import time
 
 import pytest
+from procs import alive, children
 
 from omegaturn.cli import build_parser, main
 
@@ -64,7 +65,7 @@ def test_ctrl_c_stops_the_server_quietly(sigint_default):
                          preexec_fn=sigint_default)
     try:
         assert "explorer at http://127.0.0.1:" in p.stdout.readline()
-        servers = _fork_servers(p.pid)  # started before the line, warming up (Ctrl-C ignored)
+        servers = children(p.pid, b"multiprocessing.forkserver")  # started before the line, warming up
         p.send_signal(signal.SIGINT)
         _, err = p.communicate(timeout=20)
     finally:
@@ -74,38 +75,10 @@ def test_ctrl_c_stops_the_server_quietly(sigint_default):
     assert p.returncode == 0 and "Traceback" not in err
     assert len(servers) == (1 if sys.platform.startswith("linux") else 0)  # the jobs' fork server (Linux)
     deadline = time.monotonic() + 15  # it ends once its warm-up is over and it sees the explorer gone
-    while _running(servers[0]) and time.monotonic() < deadline:
+    while alive(servers[0]) and time.monotonic() < deadline:
         time.sleep(0.1)
-    assert not _running(servers[0]), "the explorer's fork server outlived it"
+    assert not alive(servers[0]), "the explorer's fork server outlived it"
 
-
-def _stat(pid):
-    """(state, parent pid) of a process from /proc, or None when it is gone."""
-    try:
-        fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
-    except OSError:
-        return None
-    return fields[0], int(fields[1])
-
-
-def _running(pid) -> bool:
-    st = _stat(pid)
-    return st is not None and st[0] != "Z"
-
-
-def _fork_servers(parent):
-    """Pids of the multiprocessing fork servers among ``parent``'s children."""
-    import os
-    out = []
-    for d in os.listdir("/proc"):
-        if d.isdigit() and (_stat(d) or ("", 0))[1] == parent:
-            try:
-                cmd = open(f"/proc/{d}/cmdline", "rb").read()
-            except OSError:
-                continue
-            if b"multiprocessing.forkserver" in cmd:
-                out.append(int(d))
-    return out
 
 
 def test_robot_flag_starts_the_page_on_that_robot(tmp_path, monkeypatch):

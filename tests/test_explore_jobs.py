@@ -3,6 +3,7 @@
 import time
 
 import pytest
+from procs import alive, children
 
 from omegaturn.explore.jobs import BackgroundJob, mujoco_worker, optimize_worker
 from omegaturn.explore.state import ExplorerState
@@ -103,3 +104,46 @@ def test_jobs_are_forked_from_a_warm_server():
     # a spawned process would have imported neither numba nor the kernel (warm_up failed: 0 signatures)
     assert job.result == {"numba": True, "kernel_signatures": 1, "sigint_default": True}
     assert job._p._popen.__class__.__name__ == "Popen" and type(job._p).__name__ == "ForkServerProcess"
+
+
+def test_a_job_ends_when_the_explorer_is_killed(tmp_path):
+    """A running job does not outlive the process that started it, even one killed with SIGKILL
+    (no cleanup runs there): the job watches its parent's sentinel."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+    code = ("import time\n"
+            "from omegaturn.explore.jobs import BackgroundJob\n"
+            "def sleeper(payload, progress):\n"
+            "    progress(0, 1, 'asleep')\n"
+            "    time.sleep(120)\n"
+            "    return {}\n"
+            "if __name__ == '__main__':\n"
+            "    job = BackgroundJob(sleeper, {}, kind='sleep')\n"
+            "    while job.progress is None:\n"
+            "        job.poll()\n"
+            "        time.sleep(0.05)\n"
+            "    print(job._p.pid, flush=True)\n"
+            "    time.sleep(120)\n")
+    script = tmp_path / "explorer.py"
+    script.write_text(code)
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parent.parent / "src"))
+    p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True, env=env)
+    try:
+        pid = int(p.stdout.readline())
+        server = children(p.pid, b"multiprocessing.forkserver")
+        assert alive(pid) and len(server) == (1 if sys.platform.startswith("linux") else 0)
+        p.send_signal(signal.SIGKILL)
+        p.wait(timeout=10)
+        deadline = time.monotonic() + 10
+        while any(map(alive, [pid] + server)) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not alive(pid), "the job outlived the killed explorer"
+        assert not any(map(alive, server)), "the fork server outlived the killed explorer"
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+

@@ -8,7 +8,7 @@ single-threaded process, started with the explorer (:func:`start_job_server`), t
 the workers' modules and loaded their compiled kernels once (:func:`warm_up`), so a job starts in
 about 0.1 s instead of paying 1-1.5 s of imports and kernel loads (forking the threaded server itself
 would not be safe). The fork server ignores Ctrl-C and ends when the explorer does; a job gets
-Ctrl-C's default action. Progress follows the package's one
+Ctrl-C's default action, and ends by itself when the explorer is gone, even killed. Progress follows the package's one
 contract, ``progress(done, total, note)``; the worker's calls travel back through a queue and
 :meth:`BackgroundJob.poll` collects them. Payloads and results are plain JSON-like data (gait-file
 mappings, lists of numbers), never pickled library objects.
@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import importlib.util
 import multiprocessing as mp
+import os
 import queue as _queue
 import signal
 import sys
@@ -34,9 +35,25 @@ __all__ = ["BackgroundJob", "optimize_worker", "mujoco_worker", "start_job_serve
 PRELOAD = ("omegaturn.explore._preload",)
 
 
+def _exit_with_the_explorer() -> None:
+    """End this job process as soon as the process that started it is gone, even killed (the
+    parent's sentinel: for a fork server's job it is the pipe the explorer holds open)."""
+    parent = mp.parent_process()
+    if parent is None:
+        return
+
+    def watch():
+        from multiprocessing.connection import wait
+        wait([parent.sentinel])
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
 def _child(fn, payload, q):
     """Body of the job process: run ``fn`` and post progress, then the result or one error line."""
     from .._validate import InputError
+    _exit_with_the_explorer()
 
     def progress(done, total, note=""):
         q.put(("progress", (int(done), int(total), str(note))))
