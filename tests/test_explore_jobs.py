@@ -115,7 +115,9 @@ def test_a_job_ends_when_the_explorer_is_killed(tmp_path):
     import sys
     from pathlib import Path
     code = ("import time\n"
+            "from omegaturn.explore import jobs\n"
             "from omegaturn.explore.jobs import BackgroundJob\n"
+            "jobs.PRELOAD = ()  # a sleeping job needs no warm kernels: the fork server starts bare\n"
             "def sleeper(payload, progress):\n"
             "    progress(0, 1, 'asleep')\n"
             "    time.sleep(120)\n"
