@@ -2,16 +2,18 @@
 
 A :class:`BackgroundJob` runs a module-level worker ``fn(payload, progress) -> dict`` in its own
 process, so the page stays responsive while it computes and a cancel stops it at once (the process
-is terminated; nothing it computed is kept). Job processes are forked from one fork server
-(multiprocessing's ``forkserver`` start method, on Linux; ``spawn`` elsewhere): a fresh,
-single-threaded process, started with the explorer (:func:`start_job_server`), that has imported
-the workers' modules and loaded their compiled kernels once (:func:`warm_up`), so a job starts in
-about 0.1 s instead of paying 1-1.5 s of imports and kernel loads (forking the threaded server itself
-would not be safe). The fork server ignores Ctrl-C and ends when the explorer does; a job gets
-Ctrl-C's default action, and ends by itself when the explorer is gone, even killed. Progress follows the package's one
-contract, ``progress(done, total, note)``; the worker's calls travel back through a queue and
+is terminated; nothing it computed is kept). Progress follows the package's one contract,
+``progress(done, total, note)``; the worker's calls travel back through a queue and
 :meth:`BackgroundJob.poll` collects them. Payloads and results are plain JSON-like data (gait-file
 mappings, lists of numbers), never pickled library objects.
+
+Job processes are forked from one fork server (multiprocessing's ``forkserver`` start method, on
+Linux; ``spawn`` elsewhere): a fresh, single-threaded process, started with the explorer
+(:func:`start_job_server`), that has imported the workers' modules and loaded their compiled
+kernels once (:func:`warm_up`), so a job starts in about 0.1 s instead of paying 1-1.5 s of imports
+and kernel loads (forking the threaded server itself would not be safe; the fork server holds
+about 220 MB). The fork server ignores Ctrl-C and ends when the explorer does; a job gets Ctrl-C's
+default action, and ends by itself when the explorer is gone, even killed.
 
 Errors stay one line: an ``InputError`` is shown as its message; any other exception as
 ``"<kind> failed: <Type>: <message>"`` (its traceback goes to the server's stderr, not the page).
