@@ -96,54 +96,73 @@ def _probe(payload, progress):
 
 def test_jobs_are_forked_from_a_warm_server():
     import sys
+
+    from omegaturn.explore.jobs import job_server_ready, start_job_server
     if not sys.platform.startswith("linux"):
         pytest.skip("jobs are spawned (and start cold) outside Linux")
+    start_job_server()
+    t0 = time.time()
+    while not job_server_ready():
+        assert time.time() - t0 < 120, "the fork server never finished its warm-up"
+        time.sleep(0.05)
     job = BackgroundJob(_probe, {}, kind="probe")
     _wait(job)
     assert job.error is None, job.error
     # a spawned process would have imported neither numba nor the kernel (warm_up failed: 0 signatures)
     assert job.result == {"numba": True, "kernel_signatures": 1, "sigint_default": True}
-    assert job._p._popen.__class__.__name__ == "Popen" and type(job._p).__name__ == "ForkServerProcess"
+    assert type(job._p).__name__ == "ForkServerProcess"
 
 
 def test_a_job_ends_when_the_explorer_is_killed(tmp_path):
-    """A running job does not outlive the process that started it, even one killed with SIGKILL
-    (no cleanup runs there): the job watches its parent's sentinel."""
+    """A job started while the fork server warms up is spawned (starting it never waits), one
+    started after is forked from it; neither outlives the process that started them, even one
+    killed with SIGKILL (no cleanup runs there): a job watches its parent's sentinel."""
     import os
     import signal
     import subprocess
     import sys
     from pathlib import Path
-    code = ("import time\n"
+    code = ("import json, sys, time\n"
             "from omegaturn.explore import jobs\n"
-            "from omegaturn.explore.jobs import BackgroundJob\n"
-            "jobs.PRELOAD = ()  # a sleeping job needs no warm kernels: the fork server starts bare\n"
             "def sleeper(payload, progress):\n"
             "    progress(0, 1, 'asleep')\n"
             "    time.sleep(120)\n"
             "    return {}\n"
-            "if __name__ == '__main__':\n"
-            "    job = BackgroundJob(sleeper, {}, kind='sleep')\n"
+            "def started(job):\n"
             "    while job.progress is None:\n"
             "        job.poll()\n"
             "        time.sleep(0.05)\n"
-            "    print(job._p.pid, flush=True)\n"
+            "    return job\n"
+            "if __name__ == '__main__':\n"
+            "    jobs.start_job_server()\n"
+            "    cold = jobs.BackgroundJob(sleeper, {}, kind='sleep')  # the server is warming up: spawned\n"
+            "    t0 = time.time()\n"
+            "    while not jobs.job_server_ready() and time.time() - t0 < 120:\n"
+            "        time.sleep(0.05)\n"
+            "    warm = jobs.BackgroundJob(sleeper, {}, kind='sleep')\n"
+            "    print(json.dumps({'kinds': [type(j._p).__name__ for j in (cold, warm)],\n"
+            "                      'pids': [started(j)._p.pid for j in (cold, warm)], 'ready': jobs._ready_file[0]}),\n"
+            "          flush=True)\n"
             "    time.sleep(120)\n")
     script = tmp_path / "explorer.py"
     script.write_text(code)
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parent.parent / "src"))
     p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True, env=env)
     try:
-        pid = int(p.stdout.readline())
+        import json
+        info = json.loads(p.stdout.readline())
+        linux = sys.platform.startswith("linux")
+        assert info["kinds"] == (["SpawnProcess", "ForkServerProcess"] if linux else ["SpawnProcess"] * 2)
         server = children(p.pid, b"multiprocessing.forkserver")
-        assert alive(pid) and len(server) == (1 if sys.platform.startswith("linux") else 0)
+        assert all(map(alive, info["pids"])) and len(server) == (1 if linux else 0)
         p.send_signal(signal.SIGKILL)
         p.wait(timeout=10)
         deadline = time.monotonic() + 10
-        while any(map(alive, [pid] + server)) and time.monotonic() < deadline:
+        while any(map(alive, info["pids"] + server)) and time.monotonic() < deadline:
             time.sleep(0.1)
-        assert not alive(pid), "the job outlived the killed explorer"
+        assert not any(map(alive, info["pids"])), "a job outlived the killed explorer"
         assert not any(map(alive, server)), "the fork server outlived the killed explorer"
+        assert not (linux and os.path.exists(info["ready"]))  # the server removed its file as it ended
     finally:
         if p.poll() is None:
             p.kill()

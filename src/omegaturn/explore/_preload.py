@@ -1,14 +1,43 @@
-"""Imported by the explorer's fork server only, before it forks any job (:mod:`.jobs`): runs
-:func:`.jobs.warm_up` with Ctrl-C ignored, then gives Ctrl-C its default action again, which the
-jobs forked from the server inherit (the server itself ignores Ctrl-C after this, as
-multiprocessing's fork server always does)."""
+"""Imported by the explorer's fork server only, before it forks any job (:mod:`.jobs`).
 
+The server was started with Ctrl-C blocked (:func:`.jobs.start_job_server`): it ignores Ctrl-C
+from here on (as multiprocessing's fork server does for itself afterwards; each job restores the
+default). It runs :func:`.jobs.warm_up`, ending at once if the explorer goes away meanwhile (it
+would otherwise finish a warm-up nobody will use, holding the explorer's output open), then
+creates the file named by :data:`.jobs.READY_ENV`, from which on jobs are forked from it, and
+removes that file when it exits.
+"""
+
+import atexit
+import os
 import signal
+import threading
 
 signal.signal(signal.SIGINT, signal.SIG_IGN)
+signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+_explorer = os.getppid()
+_warm = threading.Event()
+
+
+def _watch():
+    while not _warm.wait(0.1):
+        if os.getppid() != _explorer:
+            os._exit(0)
+
+
+_watcher = threading.Thread(target=_watch, daemon=True)
+_watcher.start()
 try:
-    from .jobs import warm_up
+    from .jobs import READY_ENV, warm_up
 
     warm_up()
 finally:
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    _warm.set()
+    _watcher.join()  # single-threaded again before the server forks any job
+
+_ready = os.environ.get(READY_ENV)
+if _ready:
+    with open(_ready, "w"):
+        pass
+    atexit.register(lambda: os.path.exists(_ready) and os.remove(_ready))

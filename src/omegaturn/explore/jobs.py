@@ -12,7 +12,10 @@ Linux; ``spawn`` elsewhere): a fresh, single-threaded process, started with the 
 (:func:`start_job_server`), that has imported the workers' modules and loaded their compiled
 kernels once (:func:`warm_up`), so a job starts in about 0.1 s instead of paying 1-1.5 s of imports
 and kernel loads (forking the threaded server itself would not be safe; the fork server holds
-about 220 MB). The fork server ignores Ctrl-C and ends when the explorer does; a job gets Ctrl-C's
+about 220 MB). Until its warm-up has ended (:func:`job_server_ready`; about 1.7 s, far longer while
+numba's cache is cold) jobs are spawned as before, so starting one never waits for it; so they are
+where the server cannot import its preload module at all (multiprocessing ignores that
+ImportError). The fork server ignores Ctrl-C and ends when the explorer does; a job gets Ctrl-C's
 default action, and ends by itself when the explorer is gone, even killed.
 
 Errors stay one line: an ``InputError`` is shown as its message; any other exception as
@@ -21,20 +24,27 @@ Errors stay one line: an ``InputError`` is shown as its message; any other excep
 
 from __future__ import annotations
 
+import atexit
 import importlib.util
 import multiprocessing as mp
 import os
 import queue as _queue
+import secrets
 import signal
 import sys
+import tempfile
 import threading
 import time
 import traceback
 
-__all__ = ["BackgroundJob", "optimize_worker", "mujoco_worker", "start_job_server", "warm_up"]
+__all__ = ["BackgroundJob", "optimize_worker", "mujoco_worker", "start_job_server", "job_server_ready", "warm_up"]
 
 #: What the fork server imports before it forks any job (:mod:`omegaturn.explore._preload`).
 PRELOAD = ("omegaturn.explore._preload",)
+#: The environment variable that names the file the fork server creates once it is warm (and
+#: removes when it exits); until then jobs are spawned, so that starting one never waits.
+READY_ENV = "OMEGATURN_JOB_SERVER_READY"
+_ready_file: list = [None]
 
 
 def _exit_with_the_explorer() -> None:
@@ -55,6 +65,9 @@ def _exit_with_the_explorer() -> None:
 def _child(fn, payload, q):
     """Body of the job process: run ``fn`` and post progress, then the result or one error line."""
     from .._validate import InputError
+    signal.signal(signal.SIGINT, signal.SIG_DFL)  # Ctrl-C ends a job quietly (the fork server ignores it)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     _exit_with_the_explorer()
 
     def progress(done, total, note=""):
@@ -70,12 +83,12 @@ def _child(fn, payload, q):
         q.put(("error", f"{payload.get('kind', 'job')} failed: {type(e).__name__}: {msg}"[:300]))
 
 
-def _context():
-    """The job processes' start method: the fork server with :data:`PRELOAD` on Linux, else
-    ``spawn`` (macOS's system libraries are not safe to fork once loaded, which is why Python
-    spawns there by default)."""
+def _fork_server():
+    """The fork-server context with :data:`PRELOAD` on Linux, else None (jobs are spawned:
+    macOS's system libraries are not safe to fork once loaded, which is why Python spawns there
+    by default)."""
     if not sys.platform.startswith("linux") or "forkserver" not in mp.get_all_start_methods():
-        return mp.get_context("spawn")
+        return None
     ctx = mp.get_context("forkserver")
     ctx.set_forkserver_preload(list(PRELOAD))
     return ctx
@@ -83,23 +96,48 @@ def _context():
 
 def start_job_server() -> None:
     """Start the fork server of the job processes now, if it is not running (``omegaturn explore``
-    does at start-up, so that its warm-up overlaps the first page load instead of the first job).
+    does at start-up, so that it warms up while the first page loads). Nothing to do outside Linux.
 
-    From the main thread it is started with Ctrl-C ignored, a disposition it keeps until its
-    warm-up has ended (a Ctrl-C for the explorer never interrupts it half-way, which would print
-    a traceback). Nothing to do outside Linux (jobs are spawned there).
+    Ctrl-C is blocked in the calling thread while the server starts, so the server starts with
+    it blocked, then ignores it (:mod:`omegaturn.explore._preload`): a Ctrl-C for the explorer
+    never interrupts the warm-up with a traceback, and a Ctrl-C sent meanwhile reaches the
+    explorer once it is unblocked.
     """
-    ctx = _context()
-    if ctx.get_start_method() != "forkserver":
+    if _fork_server() is None:
         return
     from multiprocessing import forkserver
-    main = threading.current_thread() is threading.main_thread()
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    if _ready_file[0] is None:
+        _ready_file[0] = os.path.join(tempfile.gettempdir(), f"omegaturn-jobs-{os.getpid()}-{secrets.token_hex(6)}.ready")
+        atexit.register(_remove_ready_file)
+    before = os.environ.get(READY_ENV)
+    os.environ[READY_ENV] = _ready_file[0]  # the server inherits it
+    masked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         forkserver.ensure_running()
     finally:
-        if main:
-            signal.signal(signal.SIGINT, old)
+        signal.pthread_sigmask(signal.SIG_SETMASK, masked)
+        if before is None:
+            os.environ.pop(READY_ENV, None)
+        else:
+            os.environ[READY_ENV] = before
+
+
+def job_server_ready() -> bool:
+    """Whether the fork server has finished its warm-up (jobs are then forked from it)."""
+    return _ready_file[0] is not None and os.path.exists(_ready_file[0])
+
+
+def _remove_ready_file():
+    try:
+        os.remove(_ready_file[0])
+    except (OSError, TypeError):
+        pass
+
+
+def _context():
+    """The fork server once it is warm (:func:`job_server_ready`), else ``spawn``."""
+    ctx = _fork_server()
+    return ctx if ctx is not None and job_server_ready() else mp.get_context("spawn")
 
 
 def _quiet(done, total, note=""):
