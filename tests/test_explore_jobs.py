@@ -9,6 +9,21 @@ from omegaturn.explore.jobs import BackgroundJob, mujoco_worker, optimize_worker
 from omegaturn.explore.state import ExplorerState
 
 
+@pytest.fixture(scope="module", autouse=True)
+def warm_server():
+    """The jobs here fork from a warm fork server, as the explorer's do (on Linux; it starts one
+    with itself); a job started before it is warm is spawned (test_a_job_ends_when_...)."""
+    import sys
+
+    from omegaturn.explore.jobs import job_server_ready, start_job_server
+    if sys.platform.startswith("linux"):
+        start_job_server()
+        t0 = time.time()
+        while not job_server_ready():
+            assert time.time() - t0 < 120, "the fork server never finished its warm-up"
+            time.sleep(0.05)
+
+
 def _wait(job, timeout_s=120):
     t0 = time.time()
     seen = []
@@ -96,16 +111,9 @@ def _probe(payload, progress):
 
 def test_jobs_are_forked_from_a_warm_server():
     import sys
-
-    from omegaturn.explore.jobs import job_server_ready, start_job_server
     if not sys.platform.startswith("linux"):
         pytest.skip("jobs are spawned (and start cold) outside Linux")
-    start_job_server()
-    t0 = time.time()
-    while not job_server_ready():
-        assert time.time() - t0 < 120, "the fork server never finished its warm-up"
-        time.sleep(0.05)
-    job = BackgroundJob(_probe, {}, kind="probe")
+    job = BackgroundJob(_probe, {}, kind="probe")  # the module's fork server is warm (warm_server)
     _wait(job)
     assert job.error is None, job.error
     # a spawned process would have imported neither numba nor the kernel (warm_up failed: 0 signatures)

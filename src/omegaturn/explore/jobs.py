@@ -12,11 +12,12 @@ Linux; ``spawn`` elsewhere): a fresh, single-threaded process, started with the 
 (:func:`start_job_server`), that has imported the workers' modules and loaded their compiled
 kernels once (:func:`warm_up`), so a job starts in about 0.1 s instead of paying 1-1.5 s of imports
 and kernel loads (forking the threaded server itself would not be safe; the fork server holds
-about 220 MB). Until its warm-up has ended (:func:`job_server_ready`; about 1.7 s, far longer while
-numba's cache is cold) jobs are spawned as before, so starting one never waits for it; so they are
-where the server cannot import its preload module at all (multiprocessing ignores that
-ImportError). The fork server ignores Ctrl-C and ends when the explorer does; a job gets Ctrl-C's
-default action, and ends by itself when the explorer is gone, even killed.
+about 220 MB). Jobs are spawned, as before, in a process that has not started the fork server,
+until its warm-up has ended (:func:`job_server_ready`; about 1.7 s, far longer while numba's cache
+is cold: starting a job never waits for it), and where the server cannot import its preload module
+at all (multiprocessing ignores that ImportError). The fork server ignores Ctrl-C and ends when
+the explorer does; a job gets Ctrl-C's default action, and ends by itself when the explorer is
+gone, even killed.
 
 Errors stay one line: an ``InputError`` is shown as its message; any other exception as
 ``"<kind> failed: <Type>: <message>"`` (its traceback goes to the server's stderr, not the page).
@@ -161,7 +162,8 @@ def warm_up() -> None:
 
 
 class BackgroundJob:
-    """One worker run in its own process (see the module docstring).
+    """One worker run in its own process (see the module docstring): forked from the fork server
+    once this process has started one (:func:`start_job_server`) and it is warm, else spawned.
 
     Attributes after :meth:`poll`: ``progress`` ``(done, total, note)`` or None, ``result`` (the
     worker's dict) or None, ``error`` (one line) or None, ``done`` (finished, failed or cancelled).
@@ -184,7 +186,6 @@ class BackgroundJob:
         self.error = None
         self.cancelled = False
         self.t0 = time.perf_counter()
-        start_job_server()
         ctx = _context()
         self._q = ctx.Queue()
         self._p = ctx.Process(target=_child, args=(fn, dict(payload, kind=kind), self._q), daemon=True)
