@@ -60,24 +60,26 @@ def test_ctrl_c_stops_the_server_quietly(sigint_default):
     from omegaturn.explore.browser import free_port
     src = str(Path(__file__).resolve().parent.parent / "src")
     env = dict(os.environ, PYTHONPATH=src + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    # its own process group, which gets the Ctrl-C as a terminal's foreground group would: the
+    # explorer and its jobs' fork server, which started before the line and is still warming up
     p = subprocess.Popen([sys.executable, "-m", "omegaturn.cli", "explore", "--no-browser", "--port", str(free_port())],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True,
-                         preexec_fn=sigint_default)
+                         preexec_fn=sigint_default, start_new_session=True)
     try:
         assert "explorer at http://127.0.0.1:" in p.stdout.readline()
-        servers = children(p.pid, b"multiprocessing.forkserver")  # started before the line, warming up
-        p.send_signal(signal.SIGINT)
+        servers = children(p.pid, b"multiprocessing.forkserver")
+        os.killpg(p.pid, signal.SIGINT)
         _, err = p.communicate(timeout=20)
     finally:
         if p.poll() is None:
             p.kill()
             p.communicate()
-    assert p.returncode == 0 and "Traceback" not in err
+    assert p.returncode == 0 and "Traceback" not in err, err
     assert len(servers) == (1 if sys.platform.startswith("linux") else 0)  # the jobs' fork server (Linux)
-    deadline = time.monotonic() + 15  # it ends once its warm-up is over and it sees the explorer gone
-    while alive(servers[0]) and time.monotonic() < deadline:
+    deadline = time.monotonic() + 15  # it ends as soon as it sees the explorer gone
+    while any(map(alive, servers)) and time.monotonic() < deadline:
         time.sleep(0.1)
-    assert not alive(servers[0]), "the explorer's fork server outlived it"
+    assert not any(map(alive, servers)), "the explorer's fork server outlived it"
 
 
 

@@ -15,13 +15,20 @@ def warm_server():
     with itself); a job started before it is warm is spawned (test_a_job_ends_when_...)."""
     import sys
 
-    from omegaturn.explore.jobs import job_server_ready, start_job_server
+    from omegaturn.explore import jobs
     if sys.platform.startswith("linux"):
-        start_job_server()
-        t0 = time.time()
-        while not job_server_ready():
-            assert time.time() - t0 < 120, "the fork server never finished its warm-up"
-            time.sleep(0.05)
+        jobs.start_job_server()
+        _until_ready()
+    yield
+    jobs._ready_file[0] = None  # later tests in this process spawn their jobs again, as before
+
+
+def _until_ready():
+    from omegaturn.explore.jobs import job_server_ready
+    t0 = time.time()
+    while not job_server_ready():
+        assert time.time() - t0 < 120, "the fork server never finished its warm-up"
+        time.sleep(0.05)
 
 
 def _wait(job, timeout_s=120):
@@ -121,6 +128,34 @@ def test_jobs_are_forked_from_a_warm_server():
     assert type(job._p).__name__ == "ForkServerProcess"
 
 
+def test_a_dead_server_is_replaced_and_jobs_spawn_meanwhile():
+    """A fork server that died (killed, out of memory) leaves its ready file behind: the next job
+    does not wait for a new server's warm-up (it is spawned), and later ones fork from the new one."""
+    import os
+    import signal
+    import sys
+
+    from omegaturn.explore import jobs
+    if not sys.platform.startswith("linux"):
+        pytest.skip("jobs are spawned outside Linux")
+    old = int(open(jobs._ready_file[0]).read())
+    os.kill(old, signal.SIGKILL)
+    t0 = time.time()
+    while alive(old):
+        assert time.time() - t0 < 10
+        time.sleep(0.02)
+    assert os.path.exists(jobs._ready_file[0]) and not jobs.job_server_ready()  # stale: no cleanup ran
+    job = BackgroundJob(_probe, {}, kind="probe")
+    assert type(job._p).__name__ == "SpawnProcess"
+    _wait(job)
+    _until_ready()
+    assert int(open(jobs._ready_file[0]).read()) != old  # a new server, relaunched by that job
+    job = BackgroundJob(_probe, {}, kind="probe")
+    assert type(job._p).__name__ == "ForkServerProcess"
+    _wait(job)
+    assert job.result["kernel_signatures"] == 1
+
+
 def test_a_job_ends_when_the_explorer_is_killed(tmp_path):
     """A job started while the fork server warms up is spawned (starting it never waits), one
     started after is forked from it; neither outlives the process that started them, even one
@@ -141,14 +176,19 @@ def test_a_job_ends_when_the_explorer_is_killed(tmp_path):
             "        job.poll()\n"
             "        time.sleep(0.05)\n"
             "    return job\n"
+            "def shielded(pid):  # Ctrl-C blocked or ignored in process pid\n"
+            "    st = dict(l.split(':', 1) for l in open(f'/proc/{pid}/status').read().splitlines())\n"
+            "    return bool((int(st['SigBlk'], 16) | int(st['SigIgn'], 16)) & 2)\n"
             "if __name__ == '__main__':\n"
+            "    from multiprocessing import forkserver\n"
             "    jobs.start_job_server()\n"
+            "    first = shielded(forkserver._forkserver._forkserver_pid)  # from its first instant\n"
             "    cold = jobs.BackgroundJob(sleeper, {}, kind='sleep')  # the server is warming up: spawned\n"
             "    t0 = time.time()\n"
             "    while not jobs.job_server_ready() and time.time() - t0 < 120:\n"
             "        time.sleep(0.05)\n"
             "    warm = jobs.BackgroundJob(sleeper, {}, kind='sleep')\n"
-            "    print(json.dumps({'kinds': [type(j._p).__name__ for j in (cold, warm)],\n"
+            "    print(json.dumps({'kinds': [type(j._p).__name__ for j in (cold, warm)], 'shielded': first,\n"
             "                      'pids': [started(j)._p.pid for j in (cold, warm)], 'ready': jobs._ready_file[0]}),\n"
             "          flush=True)\n"
             "    time.sleep(120)\n")
@@ -158,9 +198,12 @@ def test_a_job_ends_when_the_explorer_is_killed(tmp_path):
     p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True, env=env)
     try:
         import json
+        import select
+        assert select.select([p.stdout], [], [], 120)[0], "the script printed nothing in 120 s"
         info = json.loads(p.stdout.readline())
         linux = sys.platform.startswith("linux")
         assert info["kinds"] == (["SpawnProcess", "ForkServerProcess"] if linux else ["SpawnProcess"] * 2)
+        assert info["shielded"]  # a terminal's Ctrl-C cannot interrupt the server's warm-up
         server = children(p.pid, b"multiprocessing.forkserver")
         assert all(map(alive, info["pids"])) and len(server) == (1 if linux else 0)
         p.send_signal(signal.SIGKILL)

@@ -68,11 +68,14 @@ def test_commands_received_equal_export_and_rate_holds():
     assert len(home) > 0 and np.array_equal(home[-1], exported[0])
     step = np.abs(np.diff(np.vstack([np.full(16, 2048), home]), axis=0)).max() * XL.rad_per_tick * 50
     assert step <= 0.25 * XL.velocity_limit + 50 * XL.rad_per_tick  # + one tick of rounding
-    # rate: the schedule is absolute, so the mean rate is the nominal one to 1 % (a loop sleeping
-    # one period after each ~3 ms tick would run ~15 % slow). Period jitter: bounds loose enough for
-    # a 2-core machine at load ~8 (measured there: median 1.0 ms, p95 16 ms; unloaded 0.2 ms std)
-    tm = r.timing()
-    assert tm["rate_hz"] == pytest.approx(50.0, rel=0.01)
+    # rate: the schedule is absolute (tick k starts k / 50 s after the first), so lateness does
+    # not accumulate: the median tick starts within 5 ms of its time (0.14 ms here unloaded). A loop
+    # sleeping one period after each ~3 ms tick would run ~15 % slow, its median tick ~250 ms late
+    # over these 180 ticks. The mean rate from the first to the last tick is not asserted: how
+    # late the last tick happens to be decides it (48.7 Hz once in CI, the machine overloaded).
+    # Period jitter: bounds loose enough for a 2-core machine at load ~8 (measured there: median
+    # 1.0 ms, p95 16 ms; unloaded 0.2 ms std)
+    assert np.median(r.start_s - r.scheduled_s) < 5e-3
     d = np.abs(np.diff(r.start_s) - 0.02)
     assert np.median(d) < 5e-3 and np.percentile(d, 95) < 40e-3
     assert r.watchdog_worst_s < 1.0

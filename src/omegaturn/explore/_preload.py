@@ -4,13 +4,14 @@ The server was started with Ctrl-C blocked (:func:`.jobs.start_job_server`): it 
 from here on (as multiprocessing's fork server does for itself afterwards; each job restores the
 default). It runs :func:`.jobs.warm_up`, ending at once if the explorer goes away meanwhile (it
 would otherwise finish a warm-up nobody will use, holding the explorer's output open), then
-creates the file named by :data:`.jobs.READY_ENV`, from which on jobs are forked from it, and
-removes that file when it exits.
+writes its pid to the file named by :data:`.jobs.READY_ENV`, from which on jobs are forked from
+it, and removes that file when it exits.
 """
 
 import atexit
 import os
 import signal
+import sys
 import threading
 
 signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -36,8 +37,20 @@ finally:
     _warm.set()
     _watcher.join()  # single-threaded again before the server forks any job
 
-_ready = os.environ.get(READY_ENV)
-if _ready:
-    with open(_ready, "w"):
-        pass
-    atexit.register(lambda: os.path.exists(_ready) and os.remove(_ready))
+
+def _ready(path: str) -> None:
+    """Write this server's pid to ``path`` (atomically) and remove the file when the server ends."""
+    tmp = f"{path}.{os.getpid()}.tmp"
+    try:
+        with open(tmp, "w") as f:
+            f.write(str(os.getpid()))
+        os.replace(tmp, path)
+    except OSError as e:
+        print(f"omegaturn explore: the job server cannot write {path} ({e.strerror}); jobs are spawned",
+              file=sys.stderr)
+        return
+    atexit.register(lambda: os.path.exists(path) and os.remove(path))
+
+
+if os.environ.get(READY_ENV):
+    _ready(os.environ[READY_ENV])

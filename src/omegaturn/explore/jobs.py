@@ -84,48 +84,63 @@ def _child(fn, payload, q):
         q.put(("error", f"{payload.get('kind', 'job')} failed: {type(e).__name__}: {msg}"[:300]))
 
 
-def _fork_server():
-    """The fork-server context with :data:`PRELOAD` on Linux, else None (jobs are spawned:
-    macOS's system libraries are not safe to fork once loaded, which is why Python spawns there
-    by default)."""
-    if not sys.platform.startswith("linux") or "forkserver" not in mp.get_all_start_methods():
-        return None
-    ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(list(PRELOAD))
-    return ctx
+def _linux_fork_server() -> bool:
+    """Whether jobs may fork from a fork server here: Linux only (macOS's system libraries are not
+    safe to fork once loaded, which is why Python spawns there by default)."""
+    return sys.platform.startswith("linux") and "forkserver" in mp.get_all_start_methods()
+
+
+#: The server's environment, besides :data:`READY_ENV`: one BLAS/OpenMP thread, so that it is
+#: single-threaded when it forks (a thread pool would be copied half-way; the jobs' matrices are
+#: small, and results do not depend on the thread count: ``omegaturn._threads``).
+_SERVER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
 def start_job_server() -> None:
-    """Start the fork server of the job processes now, if it is not running (``omegaturn explore``
-    does at start-up, so that it warms up while the first page loads). Nothing to do outside Linux.
+    """Start the fork server of the job processes now, or again if it died (``omegaturn explore``
+    does at start-up, so that it warms up while the first page loads; each later job started in
+    this process checks it). Nothing to do outside Linux.
 
     Ctrl-C is blocked in the calling thread while the server starts, so the server starts with
     it blocked, then ignores it (:mod:`omegaturn.explore._preload`): a Ctrl-C for the explorer
     never interrupts the warm-up with a traceback, and a Ctrl-C sent meanwhile reaches the
     explorer once it is unblocked.
     """
-    if _fork_server() is None:
+    if not _linux_fork_server():
         return
-    from multiprocessing import forkserver
+    from multiprocessing import forkserver, resource_tracker
+    mp.get_context("forkserver").set_forkserver_preload(list(PRELOAD))
     if _ready_file[0] is None:
-        _ready_file[0] = os.path.join(tempfile.gettempdir(), f"omegaturn-jobs-{os.getpid()}-{secrets.token_hex(6)}.ready")
+        name = f"omegaturn-jobs-{os.getpid()}-{secrets.token_hex(6)}.ready"
+        _ready_file[0] = os.path.join(tempfile.gettempdir(), name)
         atexit.register(_remove_ready_file)
-    before = os.environ.get(READY_ENV)
-    os.environ[READY_ENV] = _ready_file[0]  # the server inherits it
+    # started first, on its own: it unblocks the signals it blocks while it starts
+    resource_tracker.ensure_running()
+    env = dict(_SERVER_ENV, **{READY_ENV: _ready_file[0]})
+    before = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)  # the server inherits them
     masked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         forkserver.ensure_running()
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, masked)
-        if before is None:
-            os.environ.pop(READY_ENV, None)
-        else:
-            os.environ[READY_ENV] = before
+        for k, v in before.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def job_server_ready() -> bool:
-    """Whether the fork server has finished its warm-up (jobs are then forked from it)."""
-    return _ready_file[0] is not None and os.path.exists(_ready_file[0])
+    """Whether this process's fork server is running and has finished its warm-up (jobs are then
+    forked from it): its ready file names a live server process."""
+    try:
+        with open(_ready_file[0]) as f:
+            pid = int(f.read())
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, TypeError, ValueError, IndexError):
+        return False
 
 
 def _remove_ready_file():
@@ -137,8 +152,11 @@ def _remove_ready_file():
 
 def _context():
     """The fork server once it is warm (:func:`job_server_ready`), else ``spawn``."""
-    ctx = _fork_server()
-    return ctx if ctx is not None and job_server_ready() else mp.get_context("spawn")
+    if _ready_file[0] is not None and _linux_fork_server():
+        start_job_server()  # relaunched if it died (it then warms up again; jobs spawn meanwhile)
+        if job_server_ready():
+            return mp.get_context("forkserver")
+    return mp.get_context("spawn")
 
 
 def _quiet(done, total, note=""):
