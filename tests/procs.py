@@ -1,4 +1,5 @@
-"""Processes as /proc shows them (Linux), for the tests that check none is left behind."""
+"""Processes as /proc shows them (Linux; psutil is not a dependency), for the tests that check
+that none is left behind."""
 
 import os
 
@@ -14,21 +15,25 @@ def stat(pid):
 
 
 def alive(pid) -> bool:
-    """Running, not gone and not a zombie (an exited process its parent has not reaped)."""
+    """Running: not gone, not a zombie (exited, not yet reaped by its parent), not dead."""
     st = stat(pid)
-    return st is not None and st[0] != "Z"
+    return st is not None and st[0] not in ("Z", "X")
 
 
-def children(parent, needle: bytes = b""):
-    """Pids of ``parent``'s children whose command line contains ``needle``."""
+def children(parent, needle: bytes = b"", *, without: bytes | None = None):
+    """Pids of ``parent``'s live children whose command line contains ``needle`` (and not
+    ``without``)."""
     out = []
     for d in os.listdir("/proc"):
-        if d.isdigit() and (stat(d) or ("", 0))[1] == parent:
+        if not d.isdigit() or (stat(d) or ("", 0))[1] != parent or not alive(d):
+            continue
+        if needle or without:
             try:
                 with open(f"/proc/{d}/cmdline", "rb") as f:
                     cmd = f.read()
             except OSError:
                 continue
-            if needle in cmd:
-                out.append(int(d))
+            if needle not in cmd or (without and without in cmd):
+                continue
+        out.append(int(d))
     return out

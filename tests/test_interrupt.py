@@ -13,35 +13,11 @@ import time
 from pathlib import Path
 
 import pytest
+from procs import alive, children
 
 pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
 
 SRC = str(Path(__file__).resolve().parents[1] / "src")
-
-
-def _stat(pid):
-    """(state, ppid) of a process, or None when it is gone."""
-    try:
-        text = Path(f"/proc/{pid}/stat").read_text()
-    except (FileNotFoundError, ProcessLookupError):
-        return None
-    fields = text.rsplit(")", 1)[1].split()
-    return fields[0], int(fields[1])
-
-
-def _alive(pid):
-    s = _stat(pid)
-    return s is not None and s[0] not in ("Z", "X")
-
-
-def _children(pid):
-    out = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            s = _stat(int(d.name))
-            if s is not None and s[1] == pid and s[0] not in ("Z", "X"):
-                out.append(int(d.name))
-    return out
 
 
 def _start(args, tmp_path, preexec_fn=None):
@@ -55,10 +31,10 @@ def _wait_for_workers(proc, n=2, timeout=120.0):
     """Wait until ``proc`` has ``n`` worker processes (the pool is running jobs)."""
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
-        kids = _children(proc.pid)
+        kids = children(proc.pid)
         if len(kids) >= n:
             time.sleep(0.5)  # the workers are inside their first job
-            return _children(proc.pid)
+            return children(proc.pid)
         if proc.poll() is not None:
             pytest.fail(f"command ended before its pool started: {proc.communicate()}")
         time.sleep(0.05)
@@ -88,7 +64,7 @@ def test_ctrl_c_stops_within_2_s_with_one_line_and_no_worker_left(tmp_path, name
     assert elapsed < 2.0, f"{elapsed:.2f} s"
     assert proc.returncode == 130
     assert "Traceback" not in err and err.count("\n") == 1 and err.startswith("omegaturn: interrupted"), err
-    assert not any(_alive(w) for w in workers)
+    assert not any(alive(w) for w in workers)
     # The cache holds only whole entries (written atomically by the calling process).
     cache = tmp_path / "out" / ".cache"
     for f in cache.iterdir() if cache.exists() else ():
@@ -102,9 +78,9 @@ def test_workers_exit_when_the_parent_is_killed(tmp_path):
     os.kill(proc.pid, signal.SIGKILL)
     proc.communicate(timeout=10)
     t0 = time.monotonic()
-    while any(_alive(w) for w in workers) and time.monotonic() - t0 < 5.0:
+    while any(alive(w) for w in workers) and time.monotonic() - t0 < 5.0:
         time.sleep(0.05)
-    left = [w for w in workers if _alive(w)]
+    left = [w for w in workers if alive(w)]
     for w in left:  # do not leave them running if the test fails
         os.kill(w, signal.SIGKILL)
     assert not left, f"workers still running {time.monotonic() - t0:.1f} s after the parent died"

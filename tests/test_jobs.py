@@ -6,6 +6,7 @@ import os
 from dataclasses import dataclass
 
 import pytest
+from procs import children
 
 from omegaturn._jobs import Cache, canonical, run_jobs
 
@@ -195,25 +196,12 @@ def fail_on_three(job):
     return job.x
 
 
-def _live_children():
-    from pathlib import Path
-    out = []
-    for d in Path("/proc").iterdir():
-        try:
-            state, ppid = d.joinpath("stat").read_text().rsplit(")", 1)[1].split()[:2]
-        except (OSError, ValueError):
-            continue
-        if int(ppid) == os.getpid() and state not in ("Z", "X"):
-            out.append(int(d.name))
-    return out
-
-
 @pytest.mark.skipif(not os.path.exists("/proc/self/stat"), reason="needs /proc (Linux)")
 def test_a_failing_job_raises_here_and_leaves_no_worker():
-    before = set(_live_children())
+    before = set(children(os.getpid()))
     with pytest.raises(ValueError, match="job 3 failed"):
         run_jobs(fail_on_three, [Job(float(i)) for i in range(6)], workers=2)
-    assert set(_live_children()) <= before
+    assert set(children(os.getpid())) <= before
 
 
 def test_no_mutation_of_an_entry_gives_a_wrong_result(tmp_path_factory):

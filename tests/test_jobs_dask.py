@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from procs import children
 
 # checked without importing it (every test worker collects this module; omegaturn.cluster imports
 # distributed on first use)
@@ -22,33 +23,23 @@ from omegaturn.cli import main
 from omegaturn.cluster import JobError, SchedulerError, connect, run_jobs, using
 
 
-def _children() -> set[int]:
-    """Pids of this process's live child processes (from /proc; zombies and multiprocessing's
-    resource tracker, which lives as long as this process, left out)."""
-    me, out = os.getpid(), set()
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
-                cmd = (d / "cmdline").read_bytes()
-            except OSError:
-                continue
-            if int(fields[1]) == me and fields[0] != "Z" and b"resource_tracker" not in cmd:
-                out.add(int(d.name))
-    return out
+def _live_children() -> set[int]:
+    """This process's live children, without multiprocessing's resource tracker (it lives as
+    long as this process)."""
+    return set(children(os.getpid(), without=b"resource_tracker"))
 
 
 @pytest.fixture(scope="module")
 def cluster():
     """The module's LocalCluster; closing it must end every worker process it started."""
-    before = _children()
+    before = _live_children()
     c = connect("local:2", memory_limit="1GiB")
     yield c
     c.close()
     deadline = time.monotonic() + 20
-    while _children() - before and time.monotonic() < deadline:
+    while _live_children() - before and time.monotonic() < deadline:
         time.sleep(0.2)
-    assert not _children() - before, "the local cluster left worker processes behind"
+    assert not _live_children() - before, "the local cluster left worker processes behind"
 
 
 @dataclass(frozen=True)

@@ -69,10 +69,8 @@ class AdmittanceSettings:
     def __post_init__(self):
         if not isinstance(self.compliant, bool):
             raise InputError(f"compliant: expected true or false, got {self.compliant!r}")
-        for name in ("mass", "damping", "stiffness"):
-            object.__setattr__(self, name, check_real(name, getattr(self, name), 0.0, 1e6, lo_open=True))
-        object.__setattr__(self, "torque_unit_nm",
-                           check_real("torque_unit_nm", self.torque_unit_nm, 0.0, 1e3, lo_open=True))
+        for name, hi in (("mass", 1e6), ("damping", 1e6), ("stiffness", 1e6), ("torque_unit_nm", 1e3)):
+            object.__setattr__(self, name, check_real(name, getattr(self, name), 0.0, hi, lo_open=True))
         check_choice("torque_reference", self.torque_reference, ("baseline", "raw"))
         check_choice("jacobian", self.jacobian, ("sines", "parameters"))
         object.__setattr__(self, "deadband_nm", check_real("deadband_nm", self.deadband_nm, 0.0, 1e3))
@@ -231,14 +229,14 @@ class WaveBasis:
     def _two_wave(self) -> bool:
         return isinstance(self.gait, (TwoWave, Geometric))
 
-    def sines(self, tau: float) -> np.ndarray:
-        sp = self._spatial
+    def sines(self, tau) -> np.ndarray:
+        sp, tau = self._spatial, np.asarray(tau, dtype=float)  # one phase, or rows of them (..., n_waves, N)
         if self._two_wave:  # eq. (1)'s arguments, as wave_phases writes them
-            out = np.empty((2, sp[0].shape[0]))
-            np.add(tau + self.gait.psi, sp[0], out=out[0])
-            np.add(tau, sp[1], out=out[1])
+            out = np.empty(tau.shape + (2, sp[0].shape[0]))
+            np.add((tau + self.gait.psi)[..., None], sp[0], out=out[..., 0, :])
+            np.add(tau[..., None], sp[1], out=out[..., 1, :])
             return np.sin(out, out=out)
-        return np.sin(tau + sp[0])[None, :]
+        return np.sin(tau[..., None] + sp[0])[..., None, :]
 
     def amplitudes(self, tau: float) -> np.ndarray:
         """Nominal wave amplitudes (n_waves,) rad of eq. (1) at phase ``tau``.
@@ -490,10 +488,12 @@ class AdmittanceController:
                 self.dynamics.x = np.clip(dev, -lim, lim)
                 self.dynamics.v = np.where(np.abs(dev) > lim, 0.0, self.dynamics.v)
             self.deviation = self.dynamics.x.copy()
-        # One code path for both modes: open loop is the deviation held at zero.
-        if s.jacobian == "sines":
-            self.amplitudes = self.basis.parameters * g + self.deviation
-        else:
-            self.amplitudes = (self.basis.parameters + self.deviation) * g
-        theta = self.basis.angles(tau, self.amplitudes, S)
-        return np.minimum(np.maximum(theta, self._neg_theta_max), self.theta_max)
+        cmd, self.amplitudes = self._command(tau, S, g, self.deviation)
+        return cmd
+
+    def _command(self, tau, S, g, deviation):
+        """(clipped commands, amplitudes) of one tick or rows of ticks; open loop: zero deviation."""
+        p = self.basis.parameters
+        amp = p * g + deviation if self.settings.jacobian == "sines" else (p + deviation) * g
+        theta = self.basis.angles(tau, amp, S) if amp.ndim == 1 else self.basis.angles(tau, amp[:, None, :], S)[:, 0]
+        return np.minimum(np.maximum(theta, self._neg_theta_max), self.theta_max), amp
