@@ -2,6 +2,7 @@
 that none is left behind."""
 
 import os
+import time
 
 
 def stat(pid):
@@ -37,3 +38,13 @@ def children(parent, needle: bytes = b"", *, without: bytes | None = None):
                 continue
         out.append(int(d))
     return out
+
+
+def children_soon(parent, needle: bytes, timeout: float = 10.0):
+    """:func:`children` once one matches, within ``timeout`` s: a child that has just been
+    started shows an empty command line until its new program is loaded (``spawnv_passfds``
+    returns before that), so one look right after the start can miss it."""
+    deadline = time.monotonic() + timeout
+    while not (found := children(parent, needle)) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    return found

@@ -3,7 +3,7 @@
 import time
 
 import pytest
-from procs import alive, children
+from procs import alive, children_soon
 
 from omegaturn.cli import build_parser, main
 
@@ -67,7 +67,8 @@ def test_ctrl_c_stops_the_server_quietly(sigint_default):
                          preexec_fn=sigint_default, start_new_session=True)
     try:
         assert "explorer at http://127.0.0.1:" in p.stdout.readline()
-        servers = children(p.pid, b"multiprocessing.forkserver")
+        linux = sys.platform.startswith("linux")
+        servers = children_soon(p.pid, b"multiprocessing.forkserver", 10 if linux else 0)
         os.killpg(p.pid, signal.SIGINT)
         _, err = p.communicate(timeout=20)
     finally:
@@ -75,7 +76,7 @@ def test_ctrl_c_stops_the_server_quietly(sigint_default):
             p.kill()
             p.communicate()
     assert p.returncode == 0 and "Traceback" not in err, err
-    assert len(servers) == (1 if sys.platform.startswith("linux") else 0)  # the jobs' fork server (Linux)
+    assert len(servers) == (1 if linux else 0)  # the jobs' fork server (Linux)
     deadline = time.monotonic() + 15  # it ends as soon as it sees the explorer gone
     while any(map(alive, servers)) and time.monotonic() < deadline:
         time.sleep(0.1)
