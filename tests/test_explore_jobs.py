@@ -116,6 +116,33 @@ def _probe(payload, progress):
             "sigint_default": signal.getsignal(signal.SIGINT) is signal.SIG_DFL}
 
 
+def _reports_then_returns(payload, progress):
+    progress(1, 2, "half way")
+    return {"answer": 42}
+
+
+def test_a_job_that_ends_between_two_looks_keeps_its_result():
+    """poll() empties the queue, then sees the process gone: whatever the worker posted in
+    between (its last progress, then its result) is still read, not reported as an unexpected
+    end. The first look is made to come before the messages (a preempted explorer)."""
+    import queue
+
+    job = BackgroundJob(_reports_then_returns, {}, kind="probe")
+    job._p.join(timeout=120)
+    assert not job._p.is_alive()
+    get_nowait, looks = job._q.get_nowait, []
+
+    def first_look_empty():
+        looks.append(1)
+        if len(looks) == 1:
+            raise queue.Empty
+        return get_nowait()
+
+    job._q.get_nowait = first_look_empty
+    assert job.poll()
+    assert (job.error, job.result, job.progress) == (None, {"answer": 42}, (1, 2, "half way"))
+
+
 def test_jobs_are_forked_from_a_warm_server():
     import sys
     if not sys.platform.startswith("linux"):

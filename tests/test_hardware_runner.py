@@ -163,7 +163,7 @@ def test_schedule_run_sends_exactly_what_export_writes(tmp_path, capsys, monkeyp
     monkeypatch.setattr(omegaturn.hardware, "BusEmulator", Recorded)
     log = tmp_path / "run.json"
     assert main(["run", str(path), "--emulate", "--period-s", "3", "--watchdog-ms", "1000",
-                 "--latency-ms", "100", "--log", str(log)]) == 0
+                 "--bus-watchdog-ms", "2000", "--latency-ms", "100", "--log", str(log)]) == 0
     assert "torque disabled on every servo" in capsys.readouterr().out
     emu, = seen
     d = json.loads(log.read_text())
@@ -254,8 +254,9 @@ def test_cli_dry_run_prints_ticks_without_a_port(examples_dir, capsys):
 
 def test_cli_emulate_and_log(examples_dir, tmp_path, capsys):
     log = tmp_path / "run.json"
+    # margins as in _run: a stall of this process must not trip the tick or the servos' watchdog
     assert main(["run", str(examples_dir / "omega_turn.json"), "--emulate", "--period-s", "3", "--layout", "yaw",
-                 "--watchdog-ms", "1000", "--log", str(log)]) == 0
+                 "--watchdog-ms", "1000", "--bus-watchdog-ms", "2000", "--log", str(log)]) == 0
     d = json.loads(log.read_text())
     assert d["status"] == "ok" and d["ids"] == list(range(1, 9))
     assert "torque disabled on every servo" in capsys.readouterr().out

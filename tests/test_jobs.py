@@ -204,6 +204,52 @@ def test_a_failing_job_raises_here_and_leaves_no_worker():
     assert set(children(os.getpid())) <= before
 
 
+def _sigint_shielded(pid) -> bool | None:
+    """Whether SIGINT is blocked or ignored in process ``pid`` (None: gone)."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            st = dict(line.split(":", 1) for line in f.read().splitlines())
+    except OSError:
+        return None
+    return bool((int(st["SigBlk"], 16) | int(st["SigIgn"], 16)) & (1 << (2 - 1)))
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/stat"), reason="needs /proc (Linux)")
+def test_pool_workers_are_shielded_from_ctrl_c_from_their_first_instant(monkeypatch):
+    """A Ctrl-C cannot reach a worker before its initializer ignores it (a KeyboardInterrupt
+    traceback from each): the workers are forked with it blocked. The initializer is made slow
+    here, so that the instant lasts 1 s and is looked at many times."""
+    import threading
+    import time
+
+    from omegaturn import _jobs
+    real = _jobs._worker_init
+
+    def slow_init(parent_pid):
+        time.sleep(1.0)
+        real(parent_pid)
+
+    monkeypatch.setattr(_jobs, "_worker_init", slow_init)
+    before, seen, stop = set(children(os.getpid())), [], threading.Event()
+
+    def look():
+        while not stop.is_set():
+            seen.extend(_sigint_shielded(w) for w in set(children(os.getpid())) - before)
+            time.sleep(0.01)
+
+    t = threading.Thread(target=look)
+    t.start()
+    try:
+        out = run_jobs(square, [Job(float(i)) for i in range(4)], workers=2)
+    finally:
+        stop.set()
+        t.join()
+    assert out == [square(Job(float(i))) for i in range(4)]
+    seen = [s for s in seen if s is not None]
+    assert len(seen) > 20 and all(seen), seen.count(False)
+    assert not _sigint_shielded(os.getpid())  # the calling process's mask is restored
+
+
 def test_no_mutation_of_an_entry_gives_a_wrong_result(tmp_path_factory):
     """Fuzz: any byte-level damage to a cache entry (flip, cut, insert) yields the true result,
     either from a still-sound entry or recomputed; never the damaged number."""

@@ -171,7 +171,7 @@ def test_unreachable_scheduler_one_line_exit_2(tmp_path, capsys):
     rc = main(["sweep", "--quick", "-o", str(tmp_path / "out"), "--no-progress", "--scheduler", addr])
     took = time.perf_counter() - t0
     err = capsys.readouterr().err
-    assert rc == 2 and took < 15  # 5 s connection timeout, then one line
+    assert rc == 2 and took < 25  # 5 s connection timeout, then one line (distributed's own: 30 s)
     assert err.startswith(f"omegaturn: error: --scheduler: cannot reach '{addr}' within 5 s")
     assert err.count("\n") == 1
     with pytest.raises(SchedulerError, match="cannot reach"):

@@ -262,6 +262,8 @@ def _watch_parent(parent_pid: int) -> None:
 
 def _worker_init(parent_pid: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the calling process's to handle
+    if hasattr(signal, "pthread_sigmask"):  # forked with it blocked (_pool_map): now ignored instead
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     _set_parent_death_signal()
     if os.getppid() != parent_pid:  # the parent died before the signal was armed
         os._exit(1)
@@ -278,7 +280,16 @@ def _pool_map(fn, items: list, workers: int):
     that is terminated (not joined) on any exception, Ctrl-C included."""
     import multiprocessing as mp
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
-    pool = ctx.Pool(min(workers, len(items)), initializer=_worker_init, initargs=(os.getpid(),))
+    # The workers are forked with Ctrl-C blocked, until _worker_init ignores it: one in that instant
+    # would otherwise raise KeyboardInterrupt in them (a traceback each). The calling process gets
+    # a Ctrl-C sent meanwhile once the mask is lifted. The pool's threads keep it blocked.
+    mask = hasattr(signal, "pthread_sigmask")
+    masked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if mask else None
+    try:
+        pool = ctx.Pool(min(workers, len(items)), initializer=_worker_init, initargs=(os.getpid(),))
+    finally:
+        if mask:
+            signal.pthread_sigmask(signal.SIG_SETMASK, masked)
     try:
         it = pool.imap_unordered(_indexed, [(fn, i, j) for i, j in items])
         for _ in range(len(items)):

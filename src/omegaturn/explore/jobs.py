@@ -224,33 +224,31 @@ class BackgroundJob:
 
     def poll(self) -> bool:
         """Collect what the worker posted; True when the job is over."""
-        while True:
+        self._drain(None)
+        if not self.done and not self._p.is_alive():
+            # Ended since the look above: what it posted last may still be in flight (several
+            # messages: its last progress, then its result), or it was killed without posting.
+            self._drain(0.5)
+            if not self.done:
+                self.error = f"{self.kind} stopped unexpectedly (exit code {self._p.exitcode})"
+        if self.done:
+            self._close()
+        return self.done
+
+    def _drain(self, timeout: float | None) -> None:
+        """Take the worker's messages until none is left (waiting up to ``timeout`` s for each;
+        None: not waiting) or the job is done."""
+        while not self.done:
             try:
-                kind, value = self._q.get_nowait()
+                kind, value = self._q.get_nowait() if timeout is None else self._q.get(timeout=timeout)
             except (_queue.Empty, OSError, EOFError, ValueError):
-                break
+                return
             if kind == "progress":
                 self.progress = value
             elif kind == "done":
                 self.result = value
             else:
                 self.error = value
-        if not self.done and not self._p.is_alive():
-            # The process ended without posting (killed, or its last message still in flight).
-            time.sleep(0.05)
-            try:
-                kind, value = self._q.get(timeout=0.5)
-                if kind == "done":
-                    self.result = value
-                elif kind == "error":
-                    self.error = value
-            except (_queue.Empty, OSError, EOFError, ValueError):
-                pass
-            if not self.done:
-                self.error = f"{self.kind} stopped unexpectedly (exit code {self._p.exitcode})"
-        if self.done:
-            self._close()
-        return self.done
 
     def cancel(self) -> None:
         """Stop the worker now (terminate its process)."""
