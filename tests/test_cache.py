@@ -183,6 +183,37 @@ def test_reproduce_never_overwrites_a_file_it_did_not_write(tmp_path, fixed_gait
     assert (out / "index.html").read_text() == "edited by hand"
 
 
+#: The smallest runs of the physics-engine commands that write fixed names into -o DIR.
+_ENGINE_DIR_COMMANDS = {
+    "compliance-study": (["--spacings-bl", "0.3", "--trials", "1", "--rock-trials", "1", "--cycles", "1"],
+                         "compliance_study.json"),
+    "compliance-map": (["--maps", "friction", "--peg-friction", "0.5", "--trials", "1", "--cycles", "1"],
+                       "compliance_map.json"),
+}
+
+
+@pytest.mark.parametrize("command", sorted(_ENGINE_DIR_COMMANDS))
+def test_engine_commands_never_overwrite_a_file_they_did_not_write(tmp_path, capsys, command):
+    pytest.importorskip("mujoco")
+    flags, result = _ENGINE_DIR_COMMANDS[command]
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / result).write_text("my own notes\n")
+
+    def cli():
+        rc = main([command, "-o", str(out), "--no-figures", "--no-progress", "--workers", "1"] + flags)
+        return rc, capsys.readouterr()
+
+    rc, cap = cli()
+    assert rc == 2 and cap.err.count("\n") == 1 and result in cap.err and "not written by omegaturn" in cap.err
+    assert (out / result).read_text() == "my own notes\n"
+    assert sorted(p.name for p in out.iterdir()) == [result]  # refused before any trial ran
+    (out / result).unlink()
+    assert cli()[0] == 0
+    assert set(json.loads((out / ".omegaturn-manifest.json").read_text())["files"]) == {result}
+    assert cli()[0] == 0  # its own file, unchanged since: replaced
+
+
 def test_output_that_is_a_file_is_one_line(tmp_path, capsys):
     f = tmp_path / "file"
     f.write_text("x")

@@ -14,6 +14,7 @@ import hashlib
 import html
 import json
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -97,13 +98,26 @@ class OutputFolder:
         dpi : int
             Resolution (dots per inch).
         """
-        self.check([rel])
-        with atomic_path(self.path / rel, name=self.name) as tmp:
+        with self.writing(rel) as tmp:
             savefig_tight(fig, tmp, fmt="png", dpi=dpi)
         if "matplotlib.pyplot" in sys.modules:
             sys.modules["matplotlib.pyplot"].close(fig)
-        self._record(rel, (self.path / rel).read_bytes())
         return self.path / rel
+
+    @contextmanager
+    def writing(self, rel: str):
+        """A temporary path (same folder and suffix) for any writer to write ``rel`` to: renamed over
+        it and recorded in the manifest when the block ends without an exception, removed otherwise.
+
+        Parameters
+        ----------
+        rel : str
+            Path of the file relative to the folder (checked first, as :meth:`check`).
+        """
+        self.check([rel])
+        with atomic_path(self.path / rel, name=self.name) as tmp:
+            yield tmp
+        self._record(rel, (self.path / rel).read_bytes())
 
     def _record(self, rel: str, data: bytes) -> None:
         self._files[rel] = hashlib.sha256(data).hexdigest()

@@ -74,35 +74,41 @@ def grid_from_args(args):
 
 
 def _check(args):
-    from .._fsio import check_output_dir, check_output_file
+    """The output folder (an :class:`~omegaturn.report.OutputFolder`: it replaces only files it
+    wrote itself) and the grid, checked before any physics runs."""
+    from .._fsio import check_output_file
     from .._validate import InputError, show
+    from ..report import OutputFolder
     if not args.output:
         raise InputError("output: give the output folder with -o/--output DIR")
     for m in args.maps:
         if m not in MAP_NAMES:
             raise InputError(f"--maps: {show(m)} is not one of {', '.join(MAP_NAMES)}")
     grid = grid_from_args(args)
-    out = check_output_dir(args.output, name="output")
-    for name in (RESULT,) + (() if args.no_figures else tuple(f"compliance_map_{m}.png" for m in args.maps)):
-        check_output_file(out / name, name="output")
-    return out, grid
+    folder = OutputFolder(args.output, name="output")
+    names = (RESULT,) + (() if args.no_figures else tuple(f"compliance_map_{m}.png" for m in args.maps))
+    for name in names:
+        check_output_file(folder.path / name, name="output")
+    folder.check(names)
+    return folder, grid
 
 
 def run(args) -> int:
-    from .._fsio import write_text
     _require_sim()
     from ..studies.compliance_map import compliance_map
-    out, grid = _check(args)
+    folder, grid = _check(args)
+    out = folder.path
     workers = check_workers(args)
     robot = robot_spec_from_args(args)
     with progress_bar("compliance map", enabled=not args.no_progress) as bar, scheduler_from_args(args) as scheduler:
         res = compliance_map(maps=args.maps, grid=grid, quick=args.quick, seed=args.seed, workers=workers,
                              progress=bar or False, cache=out / "cache", scheduler=scheduler, robot=robot)
-    write_text(out / RESULT, json.dumps(res.to_dict(), indent=1))
+    folder.write_text(RESULT, json.dumps(res.to_dict(), indent=1))
     if not args.no_figures:
         from ..sim.plots import save_figure
         for name, m in res["maps"].items():
-            save_figure(plot_map(name, m), out / f"compliance_map_{name}.png")
+            with folder.writing(f"compliance_map_{name}.png") as tmp:
+                save_figure(plot_map(name, m), tmp)
     for name, m in res["maps"].items():
         print(f"map {name}:")
         for c in m["cells"]:

@@ -44,43 +44,52 @@ def register(sub):
 
 
 def _check_outputs(args):
-    """The output folder and every file the command will write in it, before any physics runs."""
-    from .._fsio import check_output_dir, check_output_file
+    """The output folder (an :class:`~omegaturn.report.OutputFolder`: it replaces only files it
+    wrote itself), with every file the command will write in it checked before any physics runs."""
+    from .._fsio import check_output_file
     from .._validate import InputError
+    from ..report import OutputFolder
     if not args.output:
         raise InputError("output: give the output folder with -o/--output DIR")
-    out = check_output_dir(args.output, name="output")
-    for name in (RESULT,) + (() if args.no_figures else FIGURES):
-        check_output_file(out / name, name="output")
-    return out
+    folder = OutputFolder(args.output, name="output")
+    names = (RESULT,) + (() if args.no_figures else FIGURES)
+    for name in names:
+        check_output_file(folder.path / name, name="output")
+    folder.check(names)
+    return folder
 
 
-def _figures(args, res, out, sim, model, control, robot=None):
+def _figures(args, res, folder, sim, model, control, robot=None):
     from ..sim.environments import PegBoard
     from ..sim.plots import animate_trial, plot_amplitudes, plot_compliance_study, plot_terrain_comparison
     from ..sim.plots import plot_trial, save_figure
     from ..sim.trial import run_trial
     from ..sim.trials import trial_seeds
     from ..studies.compliance import study_gaits
-    save_figure(plot_compliance_study(res), out / "compliance_pegboard.png")
-    save_figure(plot_terrain_comparison(res), out / "terrain.png")
+    def figure(name, fig):
+        with folder.writing(name) as tmp:
+            save_figure(fig, tmp)
+
+    figure("compliance_pegboard.png", plot_compliance_study(res))
+    figure("terrain.png", plot_terrain_comparison(res))
     omega, robot = study_gaits(robot)["omega"]
     sp = 0.3 if 0.3 in res["config"]["spacings_bl"] else res["config"]["spacings_bl"][0]
     example = run_trial(omega, robot, PegBoard(spacing_bl=sp), model=model,
                         sim=sim.with_(cycles=res["config"]["cycles"]), control=control,
                         seed=trial_seeds(args.seed, 1)[0])
-    save_figure(plot_amplitudes(example), out / "compliant_amplitudes.png")
-    save_figure(plot_trial(example), out / "compliant_pegboard.png")
-    animate_trial(example, out / "compliant_pegboard.gif", max_frames=90)
+    figure("compliant_amplitudes.png", plot_amplitudes(example))
+    figure("compliant_pegboard.png", plot_trial(example))
+    with folder.writing("compliant_pegboard.gif") as tmp:
+        animate_trial(example, tmp, max_frames=90)
 
 
 def run(args) -> int:
-    from .._fsio import write_text
     _require_sim()
     from ..studies.compliance import compliance_study
 
     robot = robot_spec_from_args(args)
-    out = _check_outputs(args)
+    folder = _check_outputs(args)
+    out = folder.path
     workers = check_workers(args)
     sim = sim_from_args(args, args.cycles)
     model = model_from_args(args)
@@ -91,9 +100,9 @@ def run(args) -> int:
                                workers=workers, quick=args.quick, progress=bar or False,
                                cache_dir=out / "cache", rock_trials=args.rock_trials, control=control,
                                settings=sim, model=model, scheduler=scheduler, robot=robot)
-    write_text(out / RESULT, json.dumps(res.to_dict(), indent=1))
+    folder.write_text(RESULT, json.dumps(res.to_dict(), indent=1))
     if not args.no_figures:
-        _figures(args, res, out, sim, model, control, robot)
+        _figures(args, res, folder, sim, model, control, robot)
     print(f"{'spacing (BL)':>12} {'open loop (deg/cycle)':>24} {'compliant':>18} {'ratio':>7} {'stuck o/c':>10}")
     for r in res["ratios"]:
         ratio = "-" if r["ratio_compliant_to_open_loop"] is None else f"{r['ratio_compliant_to_open_loop']:.2f}"
