@@ -136,6 +136,35 @@ def test_a_job_that_raises_is_named_with_its_condition(cluster):
     assert isinstance(e.value.__cause__, ValueError)
 
 
+def not_converged_on_three(job: Job):
+    from omegaturn.quasistatic import NotConvergedError
+    if job.x == 3.0:
+        raise NotConvergedError("force balance did not converge (test)")
+    return job.x
+
+
+def bad_input_on_three(job: Job):
+    from omegaturn._validate import InputError
+    if job.x == 3.0:
+        raise InputError("x: 3 is not allowed (test)")
+    return job.x
+
+
+@pytest.mark.parametrize("fn, kind", [(not_converged_on_three, "NotConvergedError"),
+                                      (bad_input_on_three, "InputError")])
+def test_the_package_own_errors_pass_through_as_from_the_pool(cluster, fn, kind):
+    """Not converged and bad input arrive as themselves (the command line's exit 3 and 2), as from
+    the local pool, with a note naming the job; not as a JobError (a traceback, exit 1)."""
+    jobs = [Job(float(i), f"cond{i}") for i in range(5)]
+    with pytest.raises(Exception) as local:
+        run_jobs(fn, jobs, workers=1)
+    with pytest.raises(Exception) as remote:
+        run_jobs(fn, jobs, scheduler=cluster)
+    assert type(remote.value).__name__ == type(local.value).__name__ == kind
+    assert str(remote.value) == str(local.value)
+    assert any("job 4 of 5 (Job(x=3.0, label='cond3'" in n for n in remote.value.__notes__)
+
+
 def _pending(dask_scheduler):
     """Tasks of this module's slow jobs still to run or running, on the scheduler."""
     return sum(k.startswith("omegaturn-slow-") and ts.state in ("processing", "waiting", "queued", "no-worker")
@@ -249,3 +278,36 @@ def test_workers_with_other_library_versions_are_refused_by_name():
         _check_worker_code(_FakeClient(other))
     with pytest.raises(SchedulerError, match="other omegaturn code"):
         _check_worker_code(_FakeClient(dict(mine, source_sha256="0" * 64)))
+
+
+def test_ctrl_c_with_a_local_cluster_is_one_line_within_2_s_and_no_worker_left(tmp_path, examples_dir,
+                                                                              sigint_default):
+    """A terminal's Ctrl-C goes to the whole process group, the local cluster's workers included:
+    they start with it blocked (each printed a KeyboardInterrupt traceback, 68 lines in all), and
+    the command ends them at once instead of waiting for their running trials (1.6-4.5 s)."""
+    pytest.importorskip("mujoco")
+    import subprocess
+    from procs import alive, children_soon
+    src = str(Path(__file__).resolve().parents[1] / "src")
+    env = dict(os.environ, PYTHONPATH=src + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    p = subprocess.Popen([sys.executable, "-m", "omegaturn.cli", "mujoco", str(examples_dir / "omega_turn.json"),
+                          "--trials", "4", "--cycles", "20", "--scheduler", "local:2"], cwd=tmp_path, env=env,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                         preexec_fn=sigint_default)
+    try:
+        first = p.stderr.readline()  # the cluster is up
+        assert first.startswith("omegaturn: local Dask cluster of 2 worker(s)"), first
+        workers = children_soon(p.pid, b"spawn_main", 10)
+        assert len(workers) == 2
+        time.sleep(1.0)  # the trials are running
+        t0 = time.monotonic()
+        os.killpg(p.pid, signal.SIGINT)
+        rest = p.communicate(timeout=30)[1]
+        elapsed = time.monotonic() - t0
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.communicate()
+    assert p.returncode == 130 and rest == "omegaturn: interrupted\n", rest
+    assert elapsed < 2.0, f"{elapsed:.2f} s"
+    assert not any(map(alive, workers))

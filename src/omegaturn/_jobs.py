@@ -35,6 +35,7 @@ plus a thread that polls the parent's pid).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
@@ -242,6 +243,30 @@ def as_cache(cache) -> Cache | None:
 # Workers
 # --------------------------------------------------------------------------------------------
 
+@contextlib.contextmanager
+def ctrl_c_blocked(*, resource_tracker: bool = False):
+    """Ctrl-C (SIGINT) blocked in the calling thread for the block, for starting processes and
+    threads that must not get it: they inherit the mask (a fork or spawn keeps it across exec), so
+    a terminal's Ctrl-C, which goes to the whole process group, cannot interrupt them before they
+    ignore it, or ever. A Ctrl-C sent meanwhile reaches this process once the block ends.
+
+    ``resource_tracker``: start multiprocessing's resource tracker first (spawn and forkserver
+    start it with their first process, and starting it unblocks the signals it blocks meanwhile,
+    Ctrl-C included, in the thread that starts it).
+    """
+    if not hasattr(signal, "pthread_sigmask"):  # pragma: no cover - not POSIX
+        yield
+        return
+    if resource_tracker:
+        from multiprocessing import resource_tracker as tracker
+        tracker.ensure_running()
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
 def _set_parent_death_signal() -> None:
     """Linux: ask the kernel to send SIGTERM to this process when its parent dies."""
     try:
@@ -281,15 +306,10 @@ def _pool_map(fn, items: list, workers: int):
     import multiprocessing as mp
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
     # The workers are forked with Ctrl-C blocked, until _worker_init ignores it: one in that instant
-    # would otherwise raise KeyboardInterrupt in them (a traceback each). The calling process gets
-    # a Ctrl-C sent meanwhile once the mask is lifted. The pool's threads keep it blocked.
-    mask = hasattr(signal, "pthread_sigmask")
-    masked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if mask else None
-    try:
+    # would otherwise raise KeyboardInterrupt in them (a traceback each). The pool's threads keep it
+    # blocked (so do the workers they start to replace one that died).
+    with ctrl_c_blocked(resource_tracker=ctx.get_start_method() != "fork"):
         pool = ctx.Pool(min(workers, len(items)), initializer=_worker_init, initargs=(os.getpid(),))
-    finally:
-        if mask:
-            signal.pthread_sigmask(signal.SIG_SETMASK, masked)
     try:
         it = pool.imap_unordered(_indexed, [(fn, i, j) for i, j in items])
         for _ in range(len(items)):
@@ -372,7 +392,8 @@ def run_jobs(fn: Callable, jobs: Sequence, *, workers: int | None = None,
     scheduler : :class:`omegaturn.cluster.Cluster` or ``distributed.Client``, optional
         Run the jobs on this Dask cluster (default: the one of an enclosing
         :func:`omegaturn.cluster.using` block, else the local pool); a job that fails there raises
-        :class:`omegaturn.cluster.JobError` naming the job.
+        :class:`omegaturn.cluster.JobError` naming the job (bad input and not converged pass
+        through as themselves, as from the local pool).
     prepare : ``prepare(jobs, workers)``, optional
         Called here with the jobs that are not in the cache, just before the local pool starts
         (never for a Dask cluster or a single worker): work that every job needs, done once in

@@ -40,7 +40,7 @@ import re
 import uuid
 from typing import Any, Callable
 
-from ._jobs import run_jobs
+from ._jobs import ctrl_c_blocked, run_jobs
 from ._validate import InputError, show
 
 __all__ = ["Cluster", "JobError", "SchedulerError", "connect", "using", "current", "parse_address",
@@ -137,11 +137,15 @@ class Cluster:
         The scheduler's address.
     local : distributed.LocalCluster or None
         The cluster this connection started (closed by :meth:`close`), None for an existing one.
+    local_pids : tuple of int
+        Process ids of the local cluster's workers as it started (ended at once by
+        ``close(fast=True)``).
     """
 
     client: Any
     address: str
     local: Any = None
+    local_pids: tuple = ()
 
     @property
     def n_workers(self) -> int:
@@ -156,20 +160,48 @@ class Cluster:
         except Exception:  # pragma: no cover - no dashboard
             return None
 
-    def close(self) -> None:
-        """Close the client, and the local cluster if this connection started it."""
+    def close(self, *, fast: bool = False) -> None:
+        """Close the client, and the local cluster if this connection started it.
+
+        Parameters
+        ----------
+        fast : bool
+            End the local cluster's workers first (SIGTERM), without waiting for their running
+            jobs: what Ctrl-C does (leaving a ``with`` block by KeyboardInterrupt). A graceful close
+            waits about 4 s for a busy worker.
+        """
         try:
             self.client.close()
         finally:
             if self.local is not None:
+                if fast:
+                    _terminate_children(self.local_pids)
                 self.local.close()
                 self.local = None
 
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, *exc):
+        self.close(fast=exc_type is not None and issubclass(exc_type, KeyboardInterrupt))
+
+
+def _terminate_children(pids) -> None:
+    """SIGTERM to each of ``pids`` that is still a child of this process."""
+    import os
+    import signal
+    for pid in pids:
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                if int(f.read().rsplit(")", 1)[1].split()[1]) != os.getpid():
+                    continue  # gone, and its number taken by another process
+        except (OSError, ValueError, IndexError):
+            if os.path.exists("/proc/self/stat"):
+                continue  # gone
+        try:
+            os.kill(pid, signal.SIGTERM)
+        except OSError:
+            pass
 
 
 def _worker_code_identity():
@@ -208,7 +240,10 @@ def connect(address: str, *, timeout_s: float = 5.0, check_code: bool = True,
         from ._jobs import default_workers
         n = default_workers() if arg is None else arg
         kw = {} if memory_limit is None else {"memory_limit": memory_limit}
-        with _same_numeric_environment():
+        # Ctrl-C blocked while it starts: its event-loop thread, and so every worker process its
+        # nannies start (then, or later to replace a lost one), inherit the mask. A terminal's
+        # Ctrl-C goes to the whole process group; this process handles it (closing the cluster)
+        with _same_numeric_environment(), ctrl_c_blocked(resource_tracker=True):
             local = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                              dashboard_address=":0", silence_logs=logging.CRITICAL, **kw)
         try:
@@ -227,6 +262,9 @@ def connect(address: str, *, timeout_s: float = 5.0, check_code: bool = True,
                                  f"({show(why)})") from None
     cluster = Cluster(client=client, address=addr, local=local)
     try:
+        if local is not None:
+            import os
+            cluster.local_pids = tuple(sorted(client.run(os.getpid).values()))
         if check_code:
             _check_worker_code(client)
     except BaseException:
@@ -387,12 +425,19 @@ def map_jobs(fn: Callable, items: list, scheduler, *, total: int):
         raise
 
 
-def _job_error(fut, i: int, job, total: int) -> JobError:
+def _job_error(fut, i: int, job, total: int) -> BaseException:
+    """What a failed job raises here: the package's own answers (bad input, not converged)
+    unchanged, as from the local pool (the command line's exit 2 and 3), with a note naming the
+    job; anything else as a :class:`JobError` naming the job, the worker's exception its cause."""
+    from .quasistatic.settings import NotConvergedError
     cond = describe_job(job)
     try:
         exc = fut.exception(timeout=10)
     except Exception as e:  # pragma: no cover - the future was lost as well
         exc = e
+    if isinstance(exc, (InputError, NotConvergedError)):
+        exc.add_note(f"job {i + 1} of {total} ({cond}), on the Dask cluster")
+        return exc
     if type(exc).__name__ == "KilledWorker":
         msg = (f"job {i + 1} of {total} ({cond}) killed every worker it ran on (it crashed them or exhausted "
                f"their memory; distributed.scheduler.allowed-failures)")

@@ -108,22 +108,21 @@ def start_job_server() -> None:
     """
     if not _linux_fork_server():
         return
-    from multiprocessing import forkserver, resource_tracker
+    from multiprocessing import forkserver
+
+    from .._jobs import ctrl_c_blocked
     mp.get_context("forkserver").set_forkserver_preload(list(PRELOAD))
     if _ready_file[0] is None:
         name = f"omegaturn-jobs-{os.getpid()}-{secrets.token_hex(6)}.ready"
         _ready_file[0] = os.path.join(tempfile.gettempdir(), name)
         atexit.register(_remove_ready_file)
-    # started first, on its own: it unblocks the signals it blocks while it starts
-    resource_tracker.ensure_running()
     env = dict(_SERVER_ENV, **{READY_ENV: _ready_file[0]})
     before = {k: os.environ.get(k) for k in env}
     os.environ.update(env)  # the server inherits them
-    masked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
-        forkserver.ensure_running()
+        with ctrl_c_blocked(resource_tracker=True):
+            forkserver.ensure_running()
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, masked)
         for k, v in before.items():
             if v is None:
                 os.environ.pop(k, None)
