@@ -203,7 +203,7 @@ def test_granular_table_with_byte_order_mark_reads_as_without(tmp_path, capsys, 
     (["simulate", "G", "--cycles", "9" * 5000], "--cycles"),
     (["simulate", "G", "--theta-max-deg", "nan"], "--theta-max-deg"),
     (["simulate", "G", "--link-length-m", "1e999"], "--link-length-m"),
-    (["simulate", "G", "--steps", "2"], "n_steps"),
+    (["simulate", "G", "--steps", "2"], "--steps: 2 is out of range; allowed range [4, 100000]"),
     (["export", "G", "-o", "x.csv", "--rate-hz", "-1"], "--rate-hz"),
     (["export", "G", "-o", "x.csv", "--period-s", "1e5", "--rate-hz", "1e4", "--cycles", "10000"], "samples"),
 ], ids=["cycles-0", "cycles-fraction", "cycles-5000-digits", "theta-nan", "length-inf", "steps-2",
@@ -378,3 +378,45 @@ def test_symlinks_are_followed_and_special_files_written_in_place(tmp_path, caps
     reader.join(timeout=30)
     assert fifo.is_fifo() and json.loads(got[0])["metrics"]["converged"] is True
     capsys.readouterr()
+
+
+def _numeric_flags():
+    """(command, flag, kind) for every flag of every command that reads a number."""
+    from omegaturn.cli import build_parser
+    sub = next(a for a in build_parser()._actions if a.choices and isinstance(a.choices, dict))
+    out = []
+    for name, p in sorted(sub.choices.items()):
+        for a in p._actions:
+            kind = getattr(a.type, "__name__", None)
+            if a.option_strings and kind in ("integer", "number"):
+                out.append((name, next(o for o in a.option_strings if o.startswith("--")), kind))
+    return out
+
+
+NUMERIC_FLAGS = _numeric_flags()
+
+
+@pytest.mark.parametrize("value", ["abc", "nan", "1e400", "9" * 400])
+def test_a_bad_number_for_any_flag_is_one_line_naming_the_flag(capsys, value):
+    """Through the command line, every number-reading flag of every command (no bare int or float
+    type is left: tests/test_cli_simulate.py)."""
+    assert len(NUMERIC_FLAGS) > 80
+    for command, flag, kind in NUMERIC_FLAGS:
+        try:
+            code = main([command, flag, value])
+        except SystemExit as e:
+            code = e.code
+        err = capsys.readouterr().err
+        assert code == 2 and err.count("\n") == 1 and flag in err, (command, flag, err)
+        assert err.startswith("omegaturn: error: argument "), (command, flag, err)
+
+
+@pytest.mark.parametrize("value", ["0", "400", "nan", "a", "45,,90", "", "1e400"])
+def test_plan_turn_angles_are_checked_by_the_parser(capsys, value):
+    """A list flag read after parsing raised its parser's error as a traceback (exit 1)."""
+    try:
+        code = main(["plan", "--start", "0,0,0", "--goal", "1,0", "--turn-angles-deg", value])
+    except SystemExit as e:
+        code = e.code
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "--turn-angles-deg" in err, err

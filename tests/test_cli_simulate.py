@@ -198,7 +198,7 @@ def test_building_the_parser_imports_nothing_heavy():
     assert "omegaturn.commands.simulate" in new  # the check saw the command modules load
 
 
-BUILTIN_TYPES = (None, str, int, float)
+BUILTIN_TYPES = (None, str)
 
 
 def test_every_typed_flag_names_what_it_expects_on_bad_input(capsys):
@@ -209,6 +209,8 @@ def test_every_typed_flag_names_what_it_expects_on_bad_input(capsys):
     checked = 0
     for name, p in sub.choices.items():
         for a in p._actions:
+            # a bare int or float would give argparse's "invalid int value", without the flag's range
+            assert a.type not in (int, float), (name, a.option_strings)
             if a.type in BUILTIN_TYPES or not callable(a.type):
                 continue
             for bad in ("", "x", "1,2,3,4,5,6,7,8,9,10", "nan", "-1e400", ":"):

@@ -19,6 +19,8 @@ def test_defaults_bind_this_machine_only():
     (["explore", "--port", "70000", "--no-browser"], "--port"),
     (["explore", "--medium", "mud", "--no-browser"], "medium"),
     (["explore", "--host", "a b", "--no-browser"], "host"),
+    (["explore", "--host", "x" * 5000, "--no-browser"], "host"),  # was the idna codec's UnicodeError
+    (["explore", "--host", "a." + "b" * 64, "--no-browser"], "host"),
     (["explore", "--robot", "no-such-robot", "--no-browser"], "--robot"),
 ])
 def test_bad_input_is_one_line_exit_2(argv, needle, capsys):

@@ -179,3 +179,25 @@ def test_batched_two_wave_angles_match_the_template():
     tau = np.linspace(0, 2 * np.pi, 50)
     fam = TwoWaveFamily.for_robot(Robot(n_joints=7), k_f=1.5, k_o=1.0)
     assert np.array_equal(fam.angles(gs, tau), np.stack([g.angles(tau) for g in gs]))
+
+
+def test_heightmap_unconverged_writes_nothing_and_exits_3(tmp_path, capsys, monkeypatch, examples_dir):
+    """Balances that did not converge (a solver that cannot: one iteration to a 1e-300 residual)
+    give exit 3 and no figure, arrays or numbers; it wrote the figure and the arrays, then ended
+    in a TypeError formatting a missing surface integral (--json: exit 0)."""
+    from omegaturn.commands import heightmap
+    from omegaturn.quasistatic import SolverSettings
+    monkeypatch.setattr(heightmap, "solver_settings", lambda args: SolverSettings(
+        n_steps=args.steps, tol=1e-300, max_iter=1, eps_stages=(1e-1,), refine=False))
+    for extra in ([], ["--json"]):
+        rc = main(["heightmap", "--gait", str(examples_dir / "omega_turn.json"), "--grid", "8", "--steps", "16",
+                   "-o", str(tmp_path / "h.png"), "--save", str(tmp_path / "h.npz")] + extra)
+        cap = capsys.readouterr()
+        assert rc == 3 and cap.out == "" and cap.err.startswith("omegaturn: not converged: heightmap: ")
+        assert cap.err.count("\n") == 1 and list(tmp_path.iterdir()) == []
+
+
+def test_heightmap_figure_suffix_is_checked_before_any_work(tmp_path, capsys):
+    rc = main(["heightmap", "--grid", "8", "--steps", "8", "-o", str(tmp_path / "x.txt")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "must end with .png" in err and list(tmp_path.iterdir()) == []

@@ -269,8 +269,14 @@ def test_cli_emulate_and_log(examples_dir, tmp_path, capsys):
     (["--port", "/nonexistent/ttyUSB9"], "--port: cannot open"),
     (["--dry-run", "--period-s", "1"], "peak joint speed"),
     (["--dry-run", "--ids", "1-8"], "ids: 8 servo IDs for 16 joints"),
+    (["--dry-run", "--ids", "1-1000000000000"], "--ids: IDs must be different, each in 0..252"),  # was MemoryError
+    (["--dry-run", "--ids", "1-" + "9" * 20], "--ids: IDs must be different, each in 0..252"),  # OverflowError
 ])
 def test_cli_refusals(examples_dir, capsys, argv, msg):
-    assert main(["run", str(examples_dir / "omega_turn.json"), *argv]) == 2
+    try:
+        code = main(["run", str(examples_dir / "omega_turn.json"), *argv])
+    except SystemExit as e:  # a flag's own type: argparse's one-line error
+        code = e.code
+    assert code == 2
     err = capsys.readouterr().err
     assert err.startswith("omegaturn: error: ") and msg in err and err.count("\n") == 1

@@ -194,3 +194,23 @@ def test_schedule_commands_carry_exact_velocities():
     assert np.abs(cmd.velocities).max() > 1.0 and np.all(cmd.velocities[:, 1::2] == 0)
     pt = cmd.to_ros2()["points"][500]
     assert pt["velocities"] == list(cmd.velocities[500]) and pt["time_from_start"] == {"sec": 0, "nanosec": 500_000_000}
+
+
+def test_an_unconverged_schedule_gives_no_pose():
+    """Balances that did not converge (one iteration to a 1e-300 residual): the end pose and every
+    number taken from it raise or are None; the planner's verification printed and saved it."""
+    from omegaturn.quasistatic import NotConvergedError, SolverSettings
+    from omegaturn.schedule import simulate_schedule
+    from omegaturn.studies.forward_agreement import _quasistatic
+    g = Serpenoid(8, k=1.25, A=math.radians(50))
+    bad = SolverSettings(n_steps=16, tol=1e-300, max_iter=1, eps_stages=(1e-1,), refine=False)
+    res = simulate_schedule(Schedule((Segment(g, 1),)), Robot(n_joints=8), None, bad)
+    assert not res.converged
+    with pytest.raises(NotConvergedError):
+        res.final_pose()
+    m = res.metrics()
+    assert m["final_pose"] is None and m["heading_change_deg"] is None and m["converged"] is False
+    with pytest.raises(NotConvergedError, match="forward gait"):
+        _quasistatic(g, Robot(n_joints=8), bad)
+    good = simulate_schedule(Schedule((Segment(g, 1),)), Robot(n_joints=8), None, SolverSettings(n_steps=16))
+    assert good.converged and np.isfinite(good.final_pose()).all()

@@ -74,7 +74,21 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for mod in _command_modules():
         mod.register(sub)
+    for command in sub.choices.values():
+        _flag_named_numbers(command)
     return parser
+
+
+def _flag_named_numbers(parser) -> None:
+    """Give every flag left with a bare ``type=int`` / ``type=float`` the package's parser, whose
+    one-line error names the flag (argparse's own says only "invalid int value"): any integer of
+    int64, any finite number. Ranges are checked where the value is used, or by flags declared with
+    :func:`~omegaturn.commands._common.int_arg` / ``real_arg`` and their own range."""
+    from .commands._common import finite_arg, int_arg
+    for action in parser._actions:
+        if action.option_strings and action.type in (int, float):
+            flag = next((o for o in action.option_strings if o.startswith("--")), action.option_strings[0])
+            action.type = int_arg(flag, -2 ** 63, 2 ** 63 - 1) if action.type is int else finite_arg()
 
 
 def _os_error_line(e: OSError) -> str:

@@ -27,6 +27,9 @@ __all__ = ["SOLVER_DEFAULTS", "add_solver_args", "solver_settings", "add_output_
 #: that building the parser does not import the solver; a test compares them with the class).
 SOLVER_DEFAULTS = {"n_steps": 64, "n_quad": 12}
 
+#: Suffixes of the figure files the commands write (matplotlib picks the format from them).
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
+
 
 class _ArgError(argparse.ArgumentTypeError):
     pass
@@ -69,12 +72,26 @@ def real_arg(flag: str, lo: float = -math.inf, hi: float = math.inf, *, lo_open:
     return parse
 
 
+def finite_arg():
+    """An argparse ``type`` reading any finite number (argparse names the flag in its one line)."""
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise _ArgError(f"expected a number, got {text[:40]!r}") from None
+        if not math.isfinite(v):
+            raise _ArgError(f"expected a finite number, got {text[:40]!r}")
+        return v
+    parse.__name__ = "number"
+    return parse
+
+
 def add_solver_args(p):
     """``--steps``, ``--quad`` (the solver settings) and ``--medium`` (the force law)."""
     d = SOLVER_DEFAULTS
-    p.add_argument("--steps", type=int, default=d["n_steps"], metavar="INT",
+    p.add_argument("--steps", type=int_arg("--steps", 4, 100000), default=d["n_steps"], metavar="INT",
                    help=f"time steps per gait cycle (default {d['n_steps']})")
-    p.add_argument("--quad", type=int, default=d["n_quad"], metavar="INT",
+    p.add_argument("--quad", type=int_arg("--quad", 1, 64), default=d["n_quad"], metavar="INT",
                    help=f"quadrature points per link (default {d['n_quad']})")
     p.add_argument("--medium", default=None, metavar="SPEC",
                    help="force law: coulomb (default, hard ground), anisotropic, viscous, "

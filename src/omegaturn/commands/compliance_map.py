@@ -9,7 +9,7 @@ ORDER = 42
 import argparse
 import json
 
-from ._common import add_robot_file_arg, add_scheduler_arg, robot_spec_from_args, scheduler_from_args
+from ._common import add_robot_file_arg, add_scheduler_arg, add_seed_arg, robot_spec_from_args, scheduler_from_args
 from .mujoco import _floats, _require_sim, check_workers, progress_bar
 
 RESULT = "compliance_map.json"
@@ -35,7 +35,7 @@ def register(sub):
     p.add_argument("--quick", action="store_true", help="coarse grids, 3 trials of 2 cycles per cell")
     p.add_argument("--trials", type=int, default=None, help="trials per cell and mode (default 6; quick 3)")
     p.add_argument("--cycles", type=int, default=None, help="cycles per trial (default 3; quick 2)")
-    p.add_argument("--seed", type=int, default=0, metavar="INT", help="seed of the start poses (default 0)")
+    add_seed_arg(p, help="seed of the start poses")
     g = p.add_argument_group("map axes (comma-separated)")
     g.add_argument("--kp-nm-per-rad", type=_floats("--kp-nm-per-rad"), default=None, help="servo map: stiffness")
     g.add_argument("--torque-limits-nm", type=_floats("--torque-limits-nm"), default=None,

@@ -8,7 +8,7 @@ ORDER = 41
 import argparse
 import json
 
-from ._common import add_robot_file_arg, add_scheduler_arg, robot_spec_from_args, scheduler_from_args
+from ._common import add_robot_file_arg, add_scheduler_arg, add_seed_arg, robot_spec_from_args, scheduler_from_args
 
 from .mujoco import (_floats, _require_sim, add_control_args, add_sim_args, check_workers, control_from_args,
                      model_from_args, progress_bar, sim_from_args)
@@ -32,8 +32,7 @@ def register(sub):
     p.add_argument("--trials", type=int, default=10, help="trials per spacing and mode (default 10)")
     p.add_argument("--rock-trials", type=int, default=None, help="trials per gait on rock pile / hard ground (default 20; 4 with --quick)")
     p.add_argument("--cycles", type=int, default=3, help="cycles per trial (default 3)")
-    p.add_argument("--seed", type=int, default=0, metavar="INT",
-                   help="seed of the trials' start poses and rocks (default 0)")
+    add_seed_arg(p, help="seed of the trials' start poses and rocks")
     p.add_argument("--quick", action="store_true", help="3 spacings, 4 trials of 2 cycles")
     p.add_argument("--no-figures", action="store_true", help="skip the figures and the animation")
     add_sim_args(p)

@@ -45,7 +45,9 @@ def run(args) -> int:
     if args.medium not in MEDIUM_CHOICES:
         raise InputError(f"medium: the explorer offers {', '.join(MEDIUM_CHOICES)}; got {show(args.medium)}")
     host = args.host.strip()
-    if not host or any(c.isspace() for c in host):
+    # a name longer than DNS allows (253 characters, labels of 63: RFC 1035) fails in the idna codec
+    if not host or any(c.isspace() for c in host) or len(host) > 253 or \
+            any(len(label) > 63 for label in host.split(".")):
         raise InputError(f"host: expected an address such as 127.0.0.1 or 0.0.0.0, got {show(args.host)}")
     if args.gait:
         d = read_json_file(args.gait, what="gait file")
@@ -79,4 +81,6 @@ def run(args) -> int:
               robot_source=robot_source)
     except OSError as e:
         raise InputError(f"port: cannot listen on {host}:{args.port} ({e.strerror or e})") from None
+    except UnicodeError as e:  # a host name the idna codec refuses
+        raise InputError(f"host: {show(host)} is not a host name ({e})") from None
     return 0

@@ -36,7 +36,7 @@ def add_robot_args(p, *, defaults_from_gait: bool):
     """--joints, --k-f, --k-o, --theta-max-deg and the link size (old --theta-max hidden)."""
     note = " (default: the gait file's)" if defaults_from_gait else ""
     add_robot_file_arg(p, defaults_from_gait=defaults_from_gait)
-    p.add_argument("--joints", type=float, default=None, help=f"number of yaw joints N >= 3{note or ' (default 8)'}")
+    p.add_argument("--joints", type=int, default=None, help=f"number of yaw joints N >= 3{note or ' (default 8)'}")
     p.add_argument("--k-f", type=float, default=None, help=f"forward-wave spatial frequency{note or ' (default 1.5)'}")
     p.add_argument("--k-o", type=float, default=None, help=f"omega-wave spatial frequency{note or ' (default 1)'}")
     p.add_argument("--theta-max-deg", dest="theta_max", type=float, default=None, metavar="DEG",
@@ -133,6 +133,10 @@ def run(args) -> int:
     law = parse_medium(args.medium)
     solver = solver_settings(args)
     output_path(args)
+    from ._common import FIGURE_SUFFIXES
+    if not str(args.output).lower().endswith(FIGURE_SUFFIXES):
+        from .._validate import show
+        raise InputError(f"output: {show(str(args.output))} must end with {' or '.join(FIGURE_SUFFIXES)}")
     if args.save:
         check_output_file(args.save, name="save")
     rot, ok = rotation_per_cycle([gait], robot, law, solver)
@@ -148,6 +152,13 @@ def run(args) -> int:
         d["integrated_deg"] = integrated
         d["infeasible_fraction"] = float(1 - fm.feasible.mean())
         out[s] = d
+    # nothing is drawn, saved or printed from balances that did not converge (exit 3)
+    failed = [f"{{{s}}} {hf.message}" for s, hf in zip(spaces, hfs) if not hf.converged]
+    if integrated is None:
+        failed.append("the integrated rotation's force balance did not converge")
+    if failed:
+        from ..quasistatic import NotConvergedError
+        raise NotConvergedError("heightmap: " + "; ".join(failed) + " (try more --steps or another --medium)")
     from ..geometry.plots import plot_spaces, plot_sub_space, save_figure
     fig = (plot_sub_space(hfs[0], fms[0], integrated_deg=integrated) if len(hfs) == 1
            else plot_spaces(hfs, fms, integrated_deg=integrated))
@@ -168,11 +179,10 @@ def run(args) -> int:
         print(json.dumps(out, indent=1))
     else:
         for s, d in out.items():
-            pred = "not converged" if d["predicted_deg"] is None else f"{d['predicted_deg']:+.2f} deg"
+            pred = f"{d['predicted_deg']:+.2f} deg"
             print(f"{{{s}}}: predicted {pred} (surface integral {d['surface_integral_deg']:+.2f}, "
                   f"reference line {d['reference_deg']:+.2f}), infeasible shapes "
                   f"{100 * d['infeasible_fraction']:.0f}%")
-        print("integrated rotation per cycle: " +
-              ("not converged" if integrated is None else f"{integrated:+.2f} deg"))
+        print(f"integrated rotation per cycle: {integrated:+.2f} deg")
         print(f"wrote {args.output}")
     return 0

@@ -9,7 +9,7 @@ import contextlib
 import json
 import sys
 
-from ._common import add_scheduler_arg, scheduler_from_args
+from ._common import add_scheduler_arg, add_seed_arg, scheduler_from_args
 
 
 def _floats(name, n=None):
@@ -141,7 +141,7 @@ def register(sub):
     p.add_argument("--rock-diameter-bl", type=float, default=None, help="mean rock diameter (body lengths; default 0.3)")
     p.add_argument("--cycles", type=int, default=3, help="gait cycles per trial (default 3)")
     p.add_argument("--trials", type=int, default=1, help="seeded trials (default 1)")
-    p.add_argument("--seed", type=int, default=0, metavar="INT", help="seed of the trials' start poses and rocks (default 0)")
+    add_seed_arg(p, help="seed of the trials' start poses and rocks")
     p.add_argument("--compliant", action="store_true", help="compliant omega turn: admittance control, eq. (6)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.add_argument("-o", "--output", metavar="FILE",

@@ -15,7 +15,7 @@ import json
 import sys
 
 from .._validate import check_int
-from ._common import add_scheduler_arg, add_solver_args, scheduler_from_args, solver_settings
+from ._common import add_scheduler_arg, add_seed_arg, add_solver_args, scheduler_from_args, solver_settings
 from .heightmap import add_output_arg, add_robot_args, joints_from_args, output_path, robot_from_args
 
 EXIT_INTERRUPTED = 130
@@ -33,7 +33,7 @@ def register(sub):
     p.add_argument("--method", default="direct", choices=("direct", "height"),
                    help="direct (default: multi-start SLSQP on the integrated rotation) or height "
                         "(the paper's iterative height-function method)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random starts, integer >= 0 (default 0)")
+    add_seed_arg(p, help="seed of the random starts")
     p.add_argument("--workers", type=int, default=None, help="processes for the local runs (default 1)")
     p.add_argument("--starts", type=int, default=None, help="starts, a scrambled Sobol set, every one screened (default 48; 96 in a granular medium)")
     p.add_argument("--local", type=int, default=None, help="screened starts refined at full resolution (default 4; 6 in a granular medium)")

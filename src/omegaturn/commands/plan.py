@@ -30,6 +30,12 @@ def _env(text):
     raise InputError(f"--env: {text[:40]!r} is not flat, rockpile or pegboard:SPACING_BL (e.g. pegboard:0.8)")
 
 
+def _turn_angles(text: str) -> tuple:
+    """argparse type of ``--turn-angles-deg``: comma-separated angles in [1, 180] degrees."""
+    parse = real_arg("--turn-angles-deg", 1.0, 180.0)
+    return tuple(parse(a.strip()) for a in text.split(","))
+
+
 def register(sub):
     p = sub.add_parser("plan", help="plan forward cycles and turns by angle to a goal among pegs",
                        description="A* on a state lattice of motion primitives (forward x1, x2, x4, x8 cycles; "
@@ -61,7 +67,7 @@ def register(sub):
                    help="forward gait file (default serpenoid k 1.25, A 80 deg; with --mujoco k 0.75, A 50 deg, "
                         "whose MuJoCo motion agrees with the quasi-static model; in peg boards narrower than "
                         "0.6 BL the fastest serpenoid whose swept band fits between two rows of pegs)")
-    p.add_argument("--turn-angles-deg", default=None, metavar="LIST",
+    p.add_argument("--turn-angles-deg", type=_turn_angles, default=None, metavar="LIST",
                    help="turn primitives, each both ways (default 45,90,135,180; 10,20,45,90 in peg boards "
                         "narrower than 0.6 BL)")
     p.add_argument("--steered", action="store_true",
@@ -115,10 +121,8 @@ def _primitives(args, robot, turn_gait, narrow, medium, solver):
         from ..planning.primitives import channel_forward_gait
         width = args.env[1] * robot.body_length_m * math.sqrt(3) / 2 - args.peg_diameter_m
         fwd, _ = channel_forward_gait(robot, width, medium, solver)
-    angles = []
-    for a in (args.turn_angles_deg or ("10,20,45,90" if narrow else "45,90,135,180")).split(","):
-        angles.append(real_arg("--turn-angles-deg", 1.0, 180.0)(a.strip()))
-    return build_primitives(robot, medium, solver, turn_gait=turn_gait, forward_gait=fwd, angles_deg=tuple(angles),
+    angles = args.turn_angles_deg or _turn_angles("10,20,45,90" if narrow else "45,90,135,180")
+    return build_primitives(robot, medium, solver, turn_gait=turn_gait, forward_gait=fwd, angles_deg=angles,
                             forward_cycles=(1, 2, 4, 8), steered=args.steered,
                             cache=None if args.cache == "none" else args.cache)
 
@@ -167,6 +171,9 @@ def run(args) -> int:
         return 3
     sched = plan.schedule()
     res = simulate_schedule(sched, robot, medium, solver)
+    if not res.converged:  # no end pose is printed or saved (exit 3)
+        from ..quasistatic import NotConvergedError
+        raise NotConvergedError(f"plan: the simulation of the whole planned schedule: {res.message}")
     end = se2_compose(np.asarray(plan.poses[0]), res.final_pose())
     d = plan.to_dict(robot)
     d["env"] = {"kind": kind, "spacing_bl": spacing, "peg_diameter_m": args.peg_diameter_m}

@@ -20,6 +20,8 @@ def _ids_arg(text: str):
             part = part.strip()
             if "-" in part:
                 a, b = (int(x) for x in part.split("-", 1))
+                if not (0 <= a <= 252 and 0 <= b <= 252):  # checked before the range is made
+                    raise argparse.ArgumentTypeError("--ids: IDs must be different, each in 0..252")
                 out += list(range(a, b + 1))
             else:
                 out.append(int(part))

@@ -7,9 +7,9 @@ ORDER = 10
 import json
 import sys
 
-from ._common import add_robot_args, add_solver_args, int_arg, output_path, robot_from_args, save_result
+from ._common import (FIGURE_SUFFIXES, add_robot_args, add_solver_args, int_arg, output_path, robot_from_args,
+                      save_result)
 
-FIGURE_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
 ANIMATION_SUFFIXES = (".gif", ".mp4")
 
 

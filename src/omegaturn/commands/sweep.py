@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from ._common import add_scheduler_arg, scheduler_from_args
+from ._common import add_scheduler_arg, add_seed_arg, scheduler_from_args
 
 ORDER = 55
 
@@ -32,7 +32,7 @@ def register(sub):
                    help="force law: coulomb (default, hard ground), anisotropic, viscous, granular[:PRESET|FILE.csv]")
     p.add_argument("--quick", action="store_true", help="coarser k_o grid (step 0.5) and optimizer budget")
     p.add_argument("--method", choices=("direct", "height"), default="direct", help="gait optimizer (default direct)")
-    p.add_argument("--seed", type=int, default=0, metavar="INT", help="seed of the optimizers' starts (default 0)")
+    add_seed_arg(p, help="seed of the optimizers' starts")
     p.add_argument("--workers", type=int, default=None, metavar="INT", help="processes (default: all cores)")
     p.add_argument("-o", "--output", default="sweep", metavar="DIR", help="output folder (default sweep/)")
     p.add_argument("--out", dest="output", help=argparse.SUPPRESS)

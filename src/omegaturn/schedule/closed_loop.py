@@ -83,6 +83,9 @@ class ClosedLoopTurn:
         seg = Segment(self.gait, 1, scale=scale, blend=self.blend)
         res = simulate_schedule(Schedule((prev, seg) if prev is not None else (seg,)), self.robot, self.medium,
                                 self.solver)
+        if not res.converged:
+            from ..quasistatic import NotConvergedError
+            raise NotConvergedError(f"closed-loop turn, the predicted cycle: {res.message}")
         i0 = int(np.searchsorted(res.s, res.s[-1] - 2 * np.pi - 1e-9))
         prior = 1.0 if self.cal is None else float(self.cal.ratio_at(scale))
         return float(res.heading[-1] - res.heading[i0]) * prior

@@ -109,7 +109,11 @@ class ScheduleResult:
         return math.degrees(self.heading_change_rad)
 
     def final_pose(self) -> np.ndarray:
-        """(x, y, heading) of the mean frame at the end (m, m, rad), start at the origin heading +x."""
+        """(x, y, heading) of the mean frame at the end (m, m, rad), start at the origin heading +x.
+        Raises :class:`~omegaturn.quasistatic.NotConvergedError` if a balance did not converge."""
+        from ..quasistatic import NotConvergedError
+        if not self.converged:
+            raise NotConvergedError(self.message)
         return np.array([self.com[-1, 0], self.com[-1, 1], self.heading[-1]])
 
     def segment_motion(self) -> list[dict]:
@@ -127,7 +131,7 @@ class ScheduleResult:
 
     def metrics(self) -> dict:
         ok = self.converged
-        x, y, h = self.final_pose()
+        x, y, h = self.final_pose() if ok else (None, None, None)
         L = self.robot.body_length_m
         return {
             "heading_change_deg": math.degrees(h - self.heading[0]) if ok else None,

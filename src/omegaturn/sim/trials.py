@@ -160,7 +160,9 @@ def trial_seeds(seed: int, trials: int) -> list[int]:
     trials : int
         Number of seeds.
     """
-    return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(int(seed)).spawn(trials)]
+    from .._validate import check_int
+    seed = check_int("seed", seed, 0, 2 ** 63 - 1)
+    return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(trials)]
 
 
 @dataclass(frozen=True)

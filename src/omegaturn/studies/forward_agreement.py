@@ -73,6 +73,9 @@ def _quasistatic(gait, robot, solver=None, recorded=False):
         res = simulate(gait, robot, solver=solver)
     else:
         res = simulate_schedule(Schedule((Segment(gait, 1),)), robot, None, solver)
+    if not res.converged:  # no motion from balances that did not converge
+        from ..quasistatic import NotConvergedError
+        raise NotConvergedError(f"forward gait {gait!r}: {res.message}")
     out = planar_motion(res.com, res.heading, 1.0, robot.body_length_m)
     return out, res
 
