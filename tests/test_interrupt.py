@@ -49,12 +49,20 @@ COMMANDS = {
 }
 
 
+#: Ctrl-C, and SIGTERM (a batch scheduler's time limit, ``kill``): to the whole process group, as a
+#: terminal and Slurm send them
+STOPS = {"ctrl-c": (signal.SIGINT, 130, "omegaturn: interrupted"),
+         "sigterm": (signal.SIGTERM, 143, "omegaturn: terminated (SIGTERM)")}
+
+
+@pytest.mark.parametrize("stop", sorted(STOPS))
 @pytest.mark.parametrize("name", sorted(COMMANDS))
-def test_ctrl_c_stops_within_2_s_with_one_line_and_no_worker_left(tmp_path, name, sigint_default):
+def test_ctrl_c_stops_within_2_s_with_one_line_and_no_worker_left(tmp_path, name, stop, sigint_default):
+    sig, code, line = STOPS[stop]
     proc = _start(COMMANDS[name], tmp_path, preexec_fn=sigint_default)
     workers = _wait_for_workers(proc)
     t0 = time.monotonic()
-    os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does: the whole foreground group
+    os.killpg(proc.pid, sig)
     try:
         out, err = proc.communicate(timeout=10)
     finally:
@@ -62,8 +70,8 @@ def test_ctrl_c_stops_within_2_s_with_one_line_and_no_worker_left(tmp_path, name
             os.killpg(proc.pid, signal.SIGKILL)
     elapsed = time.monotonic() - t0
     assert elapsed < 2.0, f"{elapsed:.2f} s"
-    assert proc.returncode == 130
-    assert "Traceback" not in err and err.count("\n") == 1 and err.startswith("omegaturn: interrupted"), err
+    assert proc.returncode == code
+    assert "Traceback" not in err and err.count("\n") == 1 and err.startswith(line), err
     assert not any(alive(w) for w in workers)
     # The cache holds only whole entries (written atomically by the calling process).
     cache = tmp_path / "out" / ".cache"
@@ -84,3 +92,22 @@ def test_workers_exit_when_the_parent_is_killed(tmp_path):
     for w in left:  # do not leave them running if the test fails
         os.kill(w, signal.SIGKILL)
     assert not left, f"workers still running {time.monotonic() - t0:.1f} s after the parent died"
+
+
+@pytest.mark.parametrize("stop", sorted(STOPS))
+def test_a_stop_during_a_write_leaves_no_temporary_file(tmp_path, examples_dir, stop, sigint_default):
+    """Python's default SIGTERM ends the process without clean-up: the animation's temporary file
+    (written for seconds, then renamed) stayed behind. Handled as Ctrl-C, nothing is left."""
+    sig, code, line = STOPS[stop]
+    out = tmp_path / "anim"
+    out.mkdir()
+    proc = _start(["simulate", str(examples_dir / "omega_turn.json"), "--animate", str(out / "a.gif")], tmp_path,
+                  preexec_fn=sigint_default)
+    deadline = time.monotonic() + 120
+    while not any(".tmp" in p.name for p in out.iterdir()):
+        assert time.monotonic() < deadline and proc.poll() is None, "no temporary file appeared"
+        time.sleep(0.02)
+    os.killpg(proc.pid, sig)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == code and err == line + "\n", err
+    assert list(out.iterdir()) == []

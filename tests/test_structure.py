@@ -3,7 +3,7 @@ functions, no import circle, and no import from a lower layer to a higher one.
 
 Layers, lowest first (a module may import its own layer and those below it):
 
-0. ``_validate``, ``_registry``, ``_fsio``, ``_compiled``, ``_jobs``, ``cluster``: plumbing (``cluster``: the Dask backend of the job runner);
+0. ``_validate``, ``_registry``, ``_fsio``, ``_compiled``, ``_jobs``, ``cluster``, ``_signals``: plumbing (``cluster``: the Dask backend of the job runner; ``_signals``: SIGTERM handled as Ctrl-C);
    ``_clearance``: the rectangle-clearance arithmetic of ``robot.self_collision_clearance`` (numpy)
 1. ``robot``, ``gaits``, ``media``, ``actuators``: the robot, the gait templates, the force laws and the servo data
 2. ``quasistatic``: the solver (joint angles -> body velocity -> trajectory -> metrics)
@@ -25,6 +25,7 @@ import pathlib
 ROOT = pathlib.Path(__file__).resolve().parents[1] / "src" / "omegaturn"
 
 LAYER = {"_validate": 0, "_registry": 0, "_fsio": 0, "_compiled": 0, "_jobs": 0, "_threads": 0, "cluster": 0,
+         "_signals": 0,
          "_clearance": 0,
          "robot": 1, "gaits": 1, "media": 1, "actuators": 1, "quasistatic": 2, "geometry": 3,
          "design": 4, "control": 4, "export": 4, "io": 4, "sim": 5, "robots": 5, "hardware": 5, "schedule": 5,

@@ -287,6 +287,7 @@ def _watch_parent(parent_pid: int) -> None:
 
 def _worker_init(parent_pid: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the calling process's to handle
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # the pool's terminate() (the command line's handler is not ours)
     if hasattr(signal, "pthread_sigmask"):  # forked with it blocked (_pool_map): now ignored instead
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     _set_parent_death_signal()

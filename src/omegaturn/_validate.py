@@ -9,11 +9,17 @@ from __future__ import annotations
 import math
 from numbers import Integral, Real
 
-__all__ = ["InputError", "check_real", "check_int", "check_choice", "show", "show_key"]
+__all__ = ["InputError", "NotConvergedError", "check_real", "check_int", "check_choice", "show", "show_key"]
 
 
 class InputError(ValueError):
     """Bad user input: a one-line message naming the field and what is allowed."""
+
+
+class NotConvergedError(RuntimeError):
+    """Raised when a caller asks for a number from a solve that did not converge (here, beside
+    :class:`InputError`, so that every layer can tell the package's two answers apart; the solver
+    exports it as :class:`omegaturn.quasistatic.NotConvergedError`)."""
 
 
 def show(value, limit: int = 60) -> str:

@@ -40,7 +40,6 @@ def _command_modules():
 
 EXIT_INPUT = 2
 EXIT_NOT_CONVERGED = 3
-EXIT_INTERRUPTED = 130
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a pipe closed by its reader
 
 
@@ -114,13 +113,16 @@ def main(argv=None) -> int:
     Returns
     -------
     int
-        The exit code: 0 done, 2 bad input, 3 not converged, 130 interrupted.
+        The exit code: 0 done, 2 bad input, 3 not converged, 130 interrupted (143: SIGTERM).
     """
+    from ._signals import how_stopped, sigterm_as_interrupt
     try:
-        return _main(argv)
+        with sigterm_as_interrupt():  # SIGTERM (kill, a batch scheduler's time limit) cleans up as Ctrl-C
+            return _main(argv)
     except KeyboardInterrupt:
-        sys.stderr.write("omegaturn: interrupted\n")
-        return EXIT_INTERRUPTED
+        word, code = how_stopped()
+        sys.stderr.write(f"omegaturn: {word}\n")
+        return code
 
 
 def _main(argv) -> int:

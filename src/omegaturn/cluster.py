@@ -41,7 +41,7 @@ import uuid
 from typing import Any, Callable
 
 from ._jobs import ctrl_c_blocked, run_jobs
-from ._validate import InputError, show
+from ._validate import InputError, NotConvergedError, show
 
 __all__ = ["Cluster", "JobError", "SchedulerError", "connect", "using", "current", "parse_address",
            "describe_job", "run_jobs", "EXTRA_HINT"]
@@ -429,7 +429,6 @@ def _job_error(fut, i: int, job, total: int) -> BaseException:
     """What a failed job raises here: the package's own answers (bad input, not converged)
     unchanged, as from the local pool (the command line's exit 2 and 3), with a note naming the
     job; anything else as a :class:`JobError` naming the job, the worker's exception its cause."""
-    from .quasistatic.settings import NotConvergedError
     cond = describe_job(job)
     try:
         exc = fut.exception(timeout=10)

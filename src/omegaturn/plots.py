@@ -261,7 +261,22 @@ def animate(result, path, *, fps: int = 20, max_frames: int = 120):
     writer = animation.FFMpegWriter(fps=fps) if path.suffix == ".mp4" else animation.PillowWriter(fps=fps)
     try:
         with atomic_path(path, name="animation") as tmp:
-            anim.save(str(tmp), writer=writer)
+            save_animation(anim, tmp, writer)
     finally:
         plt.close(fig)
     return path
+
+
+def save_animation(anim, path, writer) -> None:
+    """``anim.save(path, writer=writer)``, with Ctrl-C (or SIGTERM) passed on as itself: stopped
+    before its first frame, matplotlib's writer fails again while it cleans up (PillowWriter's
+    finish(): IndexError on no frames), and that error would replace the interruption."""
+    try:
+        anim.save(str(path), writer=writer)
+    except Exception as e:
+        cause = e.__context__
+        while cause is not None and not isinstance(cause, KeyboardInterrupt):
+            cause = cause.__context__
+        if cause is not None:
+            raise cause from None
+        raise

@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import sys
 
-EXIT_INTERRUPTED = 130
-
 
 class Display:
     """``progress`` and ``warn`` callbacks for the library, drawing on stderr (nothing if quiet)."""
@@ -47,7 +45,9 @@ class Display:
 
 
 def interrupted(display: Display, what: str) -> int:
-    """One line for Ctrl-C; returns the exit code (130, as a shell reports SIGINT)."""
+    """One line for Ctrl-C (or SIGTERM); returns the exit code (130 or 143, as a shell reports them)."""
+    from .._signals import how_stopped
     display.close()
-    sys.stderr.write(f"omegaturn: interrupted; {what}\n")
-    return EXIT_INTERRUPTED
+    word, code = how_stopped()
+    sys.stderr.write(f"omegaturn: {word}; {what}\n")
+    return code

@@ -18,8 +18,6 @@ from .._validate import check_int
 from ._common import add_scheduler_arg, add_seed_arg, add_solver_args, scheduler_from_args, solver_settings
 from .heightmap import add_output_arg, add_robot_args, joints_from_args, output_path, robot_from_args
 
-EXIT_INTERRUPTED = 130
-
 
 def register(sub):
     p = sub.add_parser("optimize", help="optimize a two-wave gait for turning (joint limit, no self-collision)",
@@ -164,8 +162,10 @@ def run(args) -> int:
             bar.close()
         where = (f"the best gait so far is in {args.output}" if written
                  else "no feasible gait had been found; nothing written")
-        sys.stderr.write(f"omegaturn: interrupted: {where}\n")
-        return EXIT_INTERRUPTED
+        from .._signals import how_stopped
+        word, code = how_stopped()
+        sys.stderr.write(f"omegaturn: {word}: {where}\n")
+        return code
     if bar is not None:
         bar.close()
     if not res.feasible:

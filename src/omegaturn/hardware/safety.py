@@ -20,6 +20,8 @@ import threading
 
 import numpy as np
 
+from .._signals import Terminated, sigterm_as_interrupt  # re-exported: the runner's
+
 __all__ = ["CommandLimiter", "Watchdog", "WatchdogTrip", "Terminated", "deferred_signals", "sigterm_as_interrupt"]
 
 
@@ -94,28 +96,6 @@ class Watchdog:
         if late > self.margin_s:
             raise WatchdogTrip(f"watchdog: tick {k} ended {late * 1e3:.1f} ms after its deadline "
                                f"(margin {self.margin_s * 1e3:.0f} ms)")
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM (``kill PID``) during a run, handled like Ctrl-C so that torque is disabled."""
-
-
-@contextlib.contextmanager
-def sigterm_as_interrupt():
-    """Turn SIGTERM into :class:`Terminated` for the block, in the main thread (Python's default
-    for SIGTERM ends the process without running ``finally`` blocks)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, frame):
-        raise Terminated("SIGTERM")
-
-    old = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
 
 
 @contextlib.contextmanager

@@ -83,7 +83,7 @@ def animate_plan(plan, result, scene, robot, path, *, fps: int = 15, max_frames:
     from matplotlib.patches import Circle
 
     from .._fsio import atomic_path
-    from ..plots import draw_body
+    from ..plots import draw_body, save_animation
     x0, y0, h0 = plan.poses[0]
     c, s = math.cos(h0), math.sin(h0)
 
@@ -119,7 +119,7 @@ def animate_plan(plan, result, scene, robot, path, *, fps: int = 15, max_frames:
     anim = animation.FuncAnimation(fig, frame, frames=len(idx), blit=False)
     try:
         with atomic_path(Path(path), name="animation") as tmp:
-            anim.save(str(tmp), writer=animation.PillowWriter(fps=fps))
+            save_animation(anim, tmp, animation.PillowWriter(fps=fps))
     finally:
         plt.close(fig)
     return Path(path)

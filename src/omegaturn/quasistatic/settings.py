@@ -10,7 +10,7 @@ import functools
 import math
 from dataclasses import dataclass
 
-from .._validate import InputError, check_choice, check_int, check_real
+from .._validate import InputError, NotConvergedError, check_choice, check_int, check_real
 
 __all__ = ["GRAVITY", "SolverSettings", "NotConvergedError", "schedule_of", "stage_schedule",
            "schedule_arrays"]
@@ -19,8 +19,6 @@ __all__ = ["GRAVITY", "SolverSettings", "NotConvergedError", "schedule_of", "sta
 GRAVITY = 9.81
 
 
-class NotConvergedError(RuntimeError):
-    """Raised when a caller asks for a number from a solve that did not converge."""
 
 
 @dataclass(frozen=True)
