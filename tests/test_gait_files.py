@@ -71,8 +71,10 @@ def test_cli_not_json(tmp_path, capsys):
 
 
 def test_cli_bad_flag_value(capsys, examples_dir):
-    assert main(["simulate", str(examples_dir / "omega_turn.json"), "--steps", "2"]) == 2
-    assert "n_steps" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:  # the flag's own parser: argparse's one-line error
+        main(["simulate", str(examples_dir / "omega_turn.json"), "--steps", "2"])
+    assert e.value.code == 2
+    assert "--steps: 2 is out of range; allowed range [4, 100000]" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("key,value", [("k_f", 10**400), ("joints", 10**5000), ("k_f", [1.5]),

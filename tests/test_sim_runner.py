@@ -270,9 +270,9 @@ def test_cli_flags_one_spelling_with_help(command):
     for a in p._actions:
         assert a.help, f"{a.option_strings or a.dest} has no help"
     assert "--output" in p.format_help() and "--save" not in p.format_help()
-    for flag in ("--workers", "--seed"):
+    for flag in ("--workers", "--seed"):  # integers, read by the parsers that name the flag
         act = next(a for a in p._actions if flag in a.option_strings)
-        assert act.type is int
+        assert act.type.__name__ == "integer" and act.type("2") == 2
     base = ["-o", "x"] if command == "compliance-study" else ["g.json"]
     a = p.parse_args(base + ["--period", "3", "--workers", "2"])
     assert a.period_s == 3.0 and a.workers == 2
