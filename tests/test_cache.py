@@ -212,6 +212,10 @@ def test_engine_commands_never_overwrite_a_file_they_did_not_write(tmp_path, cap
     assert cli()[0] == 0
     assert set(json.loads((out / ".omegaturn-manifest.json").read_text())["files"]) == {result}
     assert cli()[0] == 0  # its own file, unchanged since: replaced
+    manifest = out / ".omegaturn-manifest.json"
+    manifest.write_text("my own notes\n")  # a file of the manifest's name that is not one
+    rc, cap = cli()
+    assert rc == 2 and ".omegaturn-manifest.json" in cap.err and manifest.read_text() == "my own notes\n"
 
 
 def test_output_that_is_a_file_is_one_line(tmp_path, capsys):

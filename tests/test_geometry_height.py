@@ -239,5 +239,8 @@ def test_map_saves_and_reports(tmp_path):
     path = hf.save_npz(tmp_path / "h.npz")
     z = np.load(path)
     assert z["height"].shape == (12, 12, 3) and z["connection"].shape == (12, 12, 3, 2)
+    other = hf.save_npz(tmp_path / "h.dat")  # the name asked for (numpy appends .npz to a name it is given)
+    assert other == tmp_path / "h.dat" and np.array_equal(np.load(other)["height"], z["height"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["h.dat", "h.npz"]  # no temporary file left
     x, _ = gait_path("tau_o,A_o", OMEGA, np.array([0.0]))
     assert np.isclose(x[0, 1], OMEGA.wave_amplitudes(0.0)[1])

@@ -49,12 +49,17 @@ class OutputFolder:
         self._files = self._read_manifest()
 
     def _read_manifest(self) -> dict:
+        p = self.path / MANIFEST
+        self._foreign_manifest = p.exists() or p.is_symlink()  # until it reads as ours
         try:
-            d = json.loads((self.path / MANIFEST).read_text(encoding="utf-8"))
+            d = json.loads(p.read_text(encoding="utf-8"))
             files = d["files"]
-            return {str(k): str(v) for k, v in files.items()} if isinstance(files, dict) else {}
+            if d.get("written_by") != "omegaturn" or not isinstance(files, dict) or p.is_symlink():
+                return {}
         except (OSError, ValueError, KeyError, TypeError, AttributeError):
             return {}  # no (usable) manifest: nothing here is ours
+        self._foreign_manifest = False
+        return {str(k): str(v) for k, v in files.items()}
 
     def owns(self, rel: str) -> bool:
         """True when writing ``rel`` replaces nothing but a file this folder wrote, unchanged.
@@ -72,6 +77,9 @@ class OutputFolder:
         return hashlib.sha256(p.read_bytes()).hexdigest() == self._files[rel]
 
     def check(self, names) -> None:
+        if self._foreign_manifest:  # a file of that name that is not this package's manifest
+            raise InputError(f"{self.name}: {show(MANIFEST)} in {show(str(self.path))} exists and was not written "
+                             "by omegaturn; move it away or choose another folder")
         for rel in names:
             if not self.owns(rel):
                 raise InputError(f"{self.name}: {show(rel)} in {show(str(self.path))} exists and was not written "

@@ -387,10 +387,13 @@ class HeightFunction:
         ----------
         path : str or pathlib.Path, the output file (``.npz``)
         """
+        from .._fsio import atomic_path
         path = Path(path)
-        np.savez_compressed(path, x1=self.x1, x2=self.x2, connection=self.connection.A,
-                            height=self.height, curl=self.curl, converged=self.connection.converged,
-                            summary=json.dumps(self.to_dict()))
+        # atomically, through a file object: numpy would append .npz to another name
+        with atomic_path(path, name="npz") as tmp, open(tmp, "wb") as f:
+            np.savez_compressed(f, x1=self.x1, x2=self.x2, connection=self.connection.A,
+                                height=self.height, curl=self.curl, converged=self.connection.converged,
+                                summary=json.dumps(self.to_dict()))
         return path
 
 

@@ -302,5 +302,5 @@ def write_curves_csv(path, law: GranularRFT, angles_deg=None, *, comment: str = 
         out.append(f"# {line}")
     out.append(",".join(CSV_COLUMNS))
     out += [f"{a:g},{p:.10g},{q:.10g}" for a, p, q in zip(ang, np.maximum(fp, 0), np.maximum(fn, 0))]
-    path.write_text("\n".join(out) + "\n")
-    return path
+    from .._fsio import write_text
+    return write_text(path, "\n".join(out) + "\n", name="curves")  # atomically, as the docstring says
