@@ -420,3 +420,12 @@ def test_plan_turn_angles_are_checked_by_the_parser(capsys, value):
         code = e.code
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "--turn-angles-deg" in err, err
+
+
+def test_a_peg_board_too_large_to_hold_is_one_line(tmp_path, capsys):
+    """Every value in its range, but the board around a goal 1000 body lengths away at 0.05 holds
+    about 1.5e9 pegs: it allocated 24 GiB (MemoryError, or the machine's memory)."""
+    rc = main(["plan", "--env", "pegboard:0.05", "--start", "0,0,0", "--goal", "1000,0", "-o", str(tmp_path / "p.json")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "peg board" in err and "more than 1e+06" in err
+    assert list(tmp_path.iterdir()) == []

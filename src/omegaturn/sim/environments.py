@@ -196,6 +196,10 @@ def footprint_clearance(robot: Robot, theta0, x, y, heading, centres, radii) -> 
     return float((outside + inside - np.asarray(radii, dtype=float)[None, :]).min())
 
 
+#: Most pegs a board may hold (a board of 1000 body lengths at 0.05 asked for 1.5e9, 24 GiB).
+MAX_LATTICE_POINTS = 1_000_000
+
+
 def hex_lattice(spacing: float, radius: float) -> np.ndarray:
     """Points (P, 2) of a hexagonal lattice (nearest-neighbour distance ``spacing``) within
     ``radius`` of the origin, one point at the origin.
@@ -207,6 +211,11 @@ def hex_lattice(spacing: float, radius: float) -> np.ndarray:
     radius : float
         Keep the points within this distance of the origin (same unit as ``spacing``).
     """
+    pegs = math.pi * radius ** 2 / (spacing ** 2 * math.sqrt(3) / 2)  # about: one per lattice cell
+    if not pegs <= MAX_LATTICE_POINTS:
+        from .._validate import InputError
+        raise InputError(f"peg board: a radius of {radius / spacing:.3g} spacings holds about {pegs:.3g} pegs, "
+                         f"more than {MAX_LATTICE_POINTS:g}; a smaller board or a wider spacing")
     n = int(math.ceil(radius / spacing)) + 2
     i, j = np.meshgrid(np.arange(-2 * n, 2 * n + 1), np.arange(-n, n + 1), indexing="ij")
     pts = np.stack([spacing * (i + 0.5 * j), spacing * (math.sqrt(3) / 2) * j], -1).reshape(-1, 2)
