@@ -389,8 +389,7 @@ class HeightFunction:
         """
         from .._fsio import atomic_path
         path = Path(path)
-        # atomically, through a file object: numpy would append .npz to another name
-        with atomic_path(path, name="npz") as tmp, open(tmp, "wb") as f:
+        with atomic_path(path, name="npz") as tmp, open(tmp, "wb") as f:  # a file: numpy adds no .npz
             np.savez_compressed(f, x1=self.x1, x2=self.x2, connection=self.connection.A,
                                 height=self.height, curl=self.curl, converged=self.connection.converged,
                                 summary=json.dumps(self.to_dict()))
