@@ -290,3 +290,21 @@ def test_plan_cli_picks_the_mujoco_forward_gait_only_with_mujoco(monkeypatch, ca
     # a narrow board keeps the channel gait (no gait that fits the channel agrees with MuJoCo)
     _primitives(args("open", ("pegboard", 0.4)), ROBOT, None, True, None, None)
     assert seen[-1] != mujoco_forward_gait(ROBOT) and seen[-1].A == pytest.approx(math.radians(50))
+
+
+def test_the_primitives_cache_warns_about_a_damaged_entry_and_keys_every_solver_field(tmp_path):
+    from omegaturn.planning import build_primitives
+    from omegaturn.quasistatic import SolverSettings
+    kw = dict(angles_deg=(90.0,), forward_cycles=(1,), cache=tmp_path)
+    first = build_primitives(Robot(), **kw)
+    (entry,) = tmp_path.iterdir()
+    entry.write_text(entry.read_text() + "garbage")
+    warned = []
+    again = build_primitives(Robot(), warn=warned.append, **kw)
+    assert len(warned) == 1 and "not valid JSON: recomputed" in warned[0]  # it was recomputed silently
+    # the same primitives (to rounding: the first build may run on the numpy twin of the kernels,
+    # the second on the kernels, once the first loaded numba; they agree to about 1e-16)
+    assert np.allclose([p.delta for p in again], [p.delta for p in first], rtol=0, atol=1e-12)
+    # a solver differing in a field the key left out (refine) has its own entry
+    build_primitives(Robot(), solver=SolverSettings(refine=False), warn=warned.append, **kw)
+    assert len(list(tmp_path.iterdir())) == 2 and len(warned) == 1

@@ -223,6 +223,20 @@ class Cache:
             return False, None, "content does not match its digest (edited?)"
         return True, entry["result"], None
 
+    def reuse(self, kind: str, key: str, *, warn: Callable[[str], None] | None = None):
+        """``(True, result)`` for a sound entry, else ``(False, None)``: what :func:`run_jobs`
+        does with each job, for callers that cache one result of their own (one ``warn`` line,
+        default :class:`CacheWarning`, about an entry that was there but unusable).
+
+        Parameters
+        ----------
+        kind, key : str
+            As for :meth:`load`.
+        warn : callable, optional
+            ``warn(line)``.
+        """
+        return _reuse(self, kind, key, None, None, warn)
+
     def store(self, kind: str, key: str, job, result) -> None:
         """Write one entry atomically (temporary file + rename)."""
         from ._fsio import check_output_dir, write_text
@@ -356,13 +370,13 @@ def _group(jobs, cache, kind):
 
 def _reuse(cache, kind, key, job, verify, warn):
     """``(True, result)`` for a sound entry; else ``(False, None)``, after one ``warn`` line
-    when an entry was there but unusable."""
+    when an entry was there but unusable (``warn`` None: :class:`CacheWarning`)."""
     found, result, problem = cache.load(kind, key)
     if found and verify is not None:
         problem = verify(job, result)
         found = problem is None
     if not found and problem:
-        warn(f"cache entry {show(cache.path(kind, key).name)} {problem}: recomputed")
+        (warn or _default_warn)(f"cache entry {show(cache.path(kind, key).name)} {problem}: recomputed")
     return found, result if found else None
 
 

@@ -72,6 +72,12 @@ def real_arg(flag: str, lo: float = -math.inf, hi: float = math.inf, *, lo_open:
     return parse
 
 
+def warn_line(line: str) -> None:
+    """One ``omegaturn: warning: ...`` line on stderr (what a command says about a cache entry it
+    recomputed, where no progress display is up)."""
+    sys.stderr.write(f"omegaturn: warning: {line}\n")
+
+
 def finite_arg():
     """An argparse ``type`` reading any finite number (argparse names the flag in its one line)."""
     def parse(text: str) -> float:

@@ -5,7 +5,7 @@ from __future__ import annotations
 ORDER = 40
 
 from ._common import (add_output_arg, add_robot_args, add_scheduler_arg, add_seed_arg, add_solver_args, int_arg,
-                      output_path, real_arg, robot_from_args, scheduler_from_args, solver_settings)
+                      output_path, real_arg, robot_from_args, scheduler_from_args, solver_settings, warn_line)
 
 
 def register(sub):
@@ -66,7 +66,7 @@ def run(args) -> int:
             kw["workers"] = max(1, min(1024, cluster.n_workers))
         atlas = build_atlas(robot, parse_medium(args.medium), k_f=args.k_f, scales=np.linspace(0, 1, args.scales),
                             kinds=kinds, optimizer=OptimizeSettings(**kw), solver=solver_settings(args),
-                            seed=args.seed, cache=None if args.cache == "none" else args.cache)
+                            seed=args.seed, cache=None if args.cache == "none" else args.cache, warn=warn_line)
         if args.mujoco_seeds:
             from ..planning import calibrate_atlas
             atlas = calibrate_atlas(atlas, seeds=args.mujoco_seeds, cycles=args.mujoco_cycles,

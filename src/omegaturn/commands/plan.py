@@ -4,7 +4,7 @@ from __future__ import annotations
 
 ORDER = 42
 
-from ._common import add_output_arg, add_robot_file_arg, add_solver_args, output_path, real_arg
+from ._common import add_output_arg, add_robot_file_arg, add_solver_args, output_path, real_arg, warn_line
 
 
 def _pose(flag, need_heading):
@@ -124,7 +124,7 @@ def _primitives(args, robot, turn_gait, narrow, medium, solver):
     angles = args.turn_angles_deg or _turn_angles("10,20,45,90" if narrow else "45,90,135,180")
     return build_primitives(robot, medium, solver, turn_gait=turn_gait, forward_gait=fwd, angles_deg=angles,
                             forward_cycles=(1, 2, 4, 8), steered=args.steered,
-                            cache=None if args.cache == "none" else args.cache)
+                            cache=None if args.cache == "none" else args.cache, warn=warn_line)
 
 
 def run(args) -> int:

@@ -206,7 +206,7 @@ def _optimize(kind, robot, medium, k_f, optimizer, solver, seed, progress):
 
 def build_atlas(robot: Robot, medium: ForceLaw | None = None, *, k_f: float = 1.5, scales=None,
                 kinds=KINDS, optimizer=None, solver: SolverSettings | None = None, seed: int = 0,
-                cache=None, progress: Callable | None = None) -> TurningAtlas:
+                cache=None, progress: Callable | None = None, warn: Callable | None = None) -> TurningAtlas:
     """The turning atlas of ``robot`` in ``medium`` (default Coulomb hard ground).
 
     Parameters
@@ -226,6 +226,9 @@ def build_atlas(robot: Robot, medium: ForceLaw | None = None, *, k_f: float = 1.
     cache : Cache or folder, optional
         Where finished atlases are kept (content-addressed; recomputed when the code changes).
     progress : callable ``(done, total, note)``, optional
+    warn : callable, optional
+        ``warn(line)`` about a cache entry that was there but unusable (recomputed; default
+        :class:`omegaturn._jobs.CacheWarning`).
 
     Returns
     -------
@@ -246,11 +249,11 @@ def build_atlas(robot: Robot, medium: ForceLaw | None = None, *, k_f: float = 1.
     cache = as_cache(cache)
     job = {"robot": robot.to_dict(), "medium": medium.describe(), "k_f": k_f, "scales": scales.tolist(),
            "kinds": list(kinds), "optimizer": optimizer.to_dict(), "seed": int(seed),
-           "solver": {"n_steps": solver.n_steps, "n_quad": solver.n_quad, "tol": solver.tol}}
+           "solver": solver}  # every field: each can change a curve
     kind_name = "omegaturn.planning.atlas"
     if cache is not None:
         key = cache.key(kind_name, job)
-        found, result, _ = cache.load(kind_name, key)
+        found, result = cache.reuse(kind_name, key, warn=warn)
         if found:
             return TurningAtlas.from_dict(result)
     curves = {}

@@ -264,7 +264,7 @@ def build_primitives(robot: Robot, medium: ForceLaw | None = None, solver: Solve
                      turn_gait: Gait | None = None, forward_gait: Gait | None = None,
                      angles_deg=(45.0, 90.0, 135.0, 180.0), forward_cycles=(1, 4),
                      samples_per_cycle: int = 32, blend: float = 0.25, steered: bool = False,
-                     cache=None) -> list[Primitive]:
+                     cache=None, warn=None) -> list[Primitive]:
     """Forward primitives (``forward_cycles`` cycles of ``forward_gait``) and turn primitives for
     +-each angle (180 once), exact to 0.01 deg over the simulated schedule.
 
@@ -292,6 +292,9 @@ def build_primitives(robot: Robot, medium: ForceLaw | None = None, solver: Solve
         Turn with the curvature-steered forward serpenoid (:func:`steered_turn`) instead of
         ``turn_gait``.
     cache : Cache, folder or None
+    warn : callable, optional
+        ``warn(line)`` about a cache entry that was there but unusable (recomputed; default
+        :class:`omegaturn._jobs.CacheWarning`).
     """
     from .._jobs import as_cache
     from ..media import Coulomb
@@ -311,10 +314,10 @@ def build_primitives(robot: Robot, medium: ForceLaw | None = None, solver: Solve
            "forward": forward_gait.to_file_dict(), "angles_deg": [float(a) for a in angles_deg],
            "forward_cycles": [int(c) for c in forward_cycles], "samples_per_cycle": int(samples_per_cycle),
            "blend": float(blend), "steered": bool(steered), "layout": "window/2",
-           "solver": {"n_steps": solver.n_steps, "n_quad": solver.n_quad, "tol": solver.tol}}
+           "solver": solver}  # every field (refine, max_steps, ...): each can change a primitive
     kind = "omegaturn.planning.primitives"
     key = cache.key(kind, job)
-    found, result, _ = cache.load(kind, key)
+    found, result = cache.reuse(kind, key, warn=warn)
     if found:
         return [_from_dict(d) for d in result]
     prims = _build(robot, medium, solver, **args)
