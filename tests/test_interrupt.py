@@ -111,3 +111,27 @@ def test_a_stop_during_a_write_leaves_no_temporary_file(tmp_path, examples_dir, 
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == code and err == line + "\n", err
     assert list(out.iterdir()) == []
+
+
+def test_the_command_line_handles_ctrl_c_before_it_imports_anything_heavy(tmp_path, examples_dir, sigint_default):
+    """What runs before ``main`` can turn Ctrl-C into one line is ``import omegaturn.cli``: it
+    loads no numpy (``import omegaturn`` imported numpy and the solver, 0.15 s in which a Ctrl-C
+    gave a KeyboardInterrupt traceback and death by SIGINT). A Ctrl-C at once after it, while
+    ``main`` imports the command and numpy, gives exit 130 and one line."""
+    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    probe = subprocess.run([sys.executable, "-c", "import sys, omegaturn.cli; print(sorted(m for m in sys.modules "
+                            "if m.split('.')[0] in ('numpy', 'scipy', 'numba', 'matplotlib')))"],
+                           capture_output=True, text=True, env=env, timeout=120)
+    assert probe.returncode == 0 and probe.stdout.strip() == "[]", probe.stdout + probe.stderr
+    # "in" is printed from inside main (its _main wrapped), so the signal cannot come before main
+    code = ("import sys, omegaturn.cli as c\nf = c._main\n"
+            "def g(argv):\n    print('in', flush=True)\n    return f(argv)\n"
+            "c._main = g\nsys.exit(c.main(sys.argv[1:]))\n")
+    for _ in range(3):
+        proc = subprocess.Popen([sys.executable, "-c", code, "turn", "--gait", str(examples_dir / "omega_turn.json"),
+                                 "--angle", "3000", "-o", str(tmp_path / "t.json")], cwd=tmp_path, env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=sigint_default)
+        assert proc.stdout.readline() == "in\n"
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 130 and err == "omegaturn: interrupted\n", (proc.returncode, err)

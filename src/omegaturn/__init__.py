@@ -5,13 +5,29 @@ Implements the quasi-static model, geometric design tools and physics-engine stu
 (Wang, Chong et al.). SI units and radians inside; degrees only at the edges.
 """
 
-from .gaits import TEMPLATES, Geometric, Offset, Serpenoid, TwoWave
-from .media import AnisotropicCoulomb, Coulomb, Viscous
-from .quasistatic import SimulationResult, SolverSettings, rotation_per_cycle, simulate
-from .robot import Robot
+import importlib
 
 __version__ = "0.1.0"
+
+#: The package's front names and the module of each, imported on first use (PEP 562): ``import
+#: omegaturn`` (and so the command line, before it can handle Ctrl-C) loads nothing heavy.
+_FRONT = {"Robot": ".robot", "TwoWave": ".gaits", "Geometric": ".gaits", "Serpenoid": ".gaits", "Offset": ".gaits",
+          "TEMPLATES": ".gaits", "Coulomb": ".media", "AnisotropicCoulomb": ".media", "Viscous": ".media",
+          "SolverSettings": ".quasistatic", "SimulationResult": ".quasistatic", "simulate": ".quasistatic",
+          "rotation_per_cycle": ".quasistatic"}
 
 __all__ = ["Robot", "TwoWave", "Geometric", "Serpenoid", "Offset", "TEMPLATES", "Coulomb",
            "AnisotropicCoulomb", "Viscous", "SolverSettings", "SimulationResult", "simulate",
            "rotation_per_cycle", "__version__"]
+
+
+def __getattr__(name):
+    if name in _FRONT:
+        value = getattr(importlib.import_module(_FRONT[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

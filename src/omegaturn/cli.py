@@ -115,11 +115,12 @@ def main(argv=None) -> int:
     int
         The exit code: 0 done, 2 bad input, 3 not converged, 130 interrupted (143: SIGTERM).
     """
-    from ._signals import how_stopped, sigterm_as_interrupt
     try:
+        from ._signals import sigterm_as_interrupt
         with sigterm_as_interrupt():  # SIGTERM (kill, a batch scheduler's time limit) cleans up as Ctrl-C
             return _main(argv)
     except KeyboardInterrupt:
+        from ._signals import how_stopped
         word, code = how_stopped()
         sys.stderr.write(f"omegaturn: {word}\n")
         return code
