@@ -429,3 +429,31 @@ def test_a_peg_board_too_large_to_hold_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and "peg board" in err and "more than 1e+06" in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_file_name_too_long_is_one_line_before_any_work(tmp_path, capsys, examples_dir):
+    """A name over the file system's limit (with room for the temporary file written first) failed
+    after the work with "File name too long", naming no flag."""
+    name = "x" * 240 + ".json"
+    rc = main(["simulate", str(examples_dir / "omega_turn.json"), "--save", str(tmp_path / name)])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and err.startswith("omegaturn: error: --save: the file name ")
+    assert "too long" in err and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full (Linux)")
+def test_a_full_disk_is_one_line_naming_the_file(tmp_path, capsys, examples_dir):
+    """A write that fails (the disk full: /dev/full) names the file asked for: it said only "No
+    space left on device", and a failed temporary file was named instead of the file."""
+    full = tmp_path / "full.png"
+    full.symlink_to("/dev/full")
+    rc = main(["simulate", str(examples_dir / "omega_turn.json"), "--frames", str(full)])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "No space left on device" in err
+    assert f"cannot write {str(full)[:40]!r}"[:-1] in err  # the path (cut to 60 characters, as every value)
+    from omegaturn._fsio import atomic_path
+    from omegaturn._validate import InputError
+    with pytest.raises(InputError, match=r"out: cannot write '[^']*(\(\d+ chars\)|a\.bin'): No space left on device"):
+        with atomic_path(tmp_path / "a.bin", name="out") as tmp:
+            raise OSError(28, "No space left on device", str(tmp))  # what a writer raises
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["full.png"]  # no temporary file left

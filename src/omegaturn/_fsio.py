@@ -49,7 +49,16 @@ def check_output_file(path, *, name: str = "output") -> Path:
         raise InputError(f"{name}: an empty name; give a file name")
     if str(path) in (".", "..") or p.is_dir() or str(path).endswith(os.sep):
         raise InputError(f"{name}: {show(str(path))} is a folder; give a file name")
-    check_output_dir(p.parent if str(p.parent) else Path("."), name=name)
+    folder = p.parent if str(p.parent) else Path(".")
+    check_output_dir(folder, name=name)
+    try:
+        limit = os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError, AttributeError):  # pragma: no cover - not POSIX
+        limit = 255
+    longest = limit - len(".." + "12345678" + ".tmp") - len(os.fsencode(p.suffix))  # atomic_path's temporary
+    if len(os.fsencode(p.name)) > longest:
+        raise InputError(f"{name}: the file name {show(p.name)} is too long ({len(os.fsencode(p.name))} bytes; "
+                         f"at most {longest} here)")
     if p.exists() and not os.access(p, os.W_OK):
         raise InputError(f"{name}: {show(str(p))} is not writable")
     return p
@@ -88,18 +97,34 @@ def atomic_path(path, *, name: str = "output"):
     p = check_output_file(path, name=name)
     if p.is_symlink():
         p = p.resolve()
+
+    def failed(e: OSError, tmp=None) -> InputError | OSError:
+        """A write's OSError (disk full, permission) as one line naming the file asked for, not
+        the temporary one; another path's error is left as it is."""
+        if e.filename not in (None, tmp, str(p), str(path)):
+            return e
+        return InputError(f"{name}: cannot write {show(str(path))}: {_reason(e)}")
+
     if p.exists() and not p.is_file():
-        yield p
+        try:
+            yield p
+        except OSError as e:
+            raise failed(e) from None
         return
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp" + p.suffix, dir=p.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp" + p.suffix, dir=p.parent)
+    except OSError as e:
+        raise failed(e) from None
     os.close(fd)
     try:
         yield Path(tmp)
         os.chmod(tmp, _new_file_mode(p))
         os.replace(tmp, p)
-    except BaseException:
+    except BaseException as e:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
+        if isinstance(e, OSError):
+            raise failed(e, tmp) from None
         raise
 
 
