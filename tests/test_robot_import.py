@@ -185,3 +185,36 @@ def test_robot_show_prints_draws_and_saves(tmp_path, capsys):
     assert "yaw joint 2: limit +-60 deg" in out
     assert png.read_bytes()[:4] == b"\x89PNG"
     assert get_robot(str(js)) == EXPECTED
+
+
+_NAN_MJCF = ('<mujoco model="t"><worldbody><body name="b0" pos="0 0 0.03"><joint name="root" type="free"/>'
+             '<geom type="box" size="0.07 0.025 0.025" pos="-0.07 0 0" mass="{m0}"/><body name="b1" pos="-0.14 0 0">'
+             '<joint name="j1" type="hinge" axis="0 0 1" range="-1.5 1.5" limited="true"/>'
+             '<geom type="box" size="0.07 0.025 0.025" pos="-0.07 0 0" mass="0.2"/><body name="b2" pos="-0.14 0 0">'
+             '<joint name="j2" type="hinge" axis="0 0 1" range="-1.5 1.5" limited="true"/>'
+             '<geom type="box" size="0.07 0.025 0.025" pos="-0.07 0 0" mass="0.2"/></body></body></body>'
+             '</worldbody></mujoco>')
+
+
+def test_a_file_mujoco_warns_about_is_refused_and_no_log_file_is_written(tmp_path, monkeypatch):
+    """MuJoCo reads a NaN, warns (its handler printed the warning and appended it to
+    MUJOCO_LOG.TXT in the current folder) and goes on with a default in its place (0.35 kg)."""
+    monkeypatch.chdir(tmp_path)
+    bad = tmp_path / "nan.xml"
+    bad.write_text(_NAN_MJCF.format(m0="nan"))
+    with pytest.raises(InputError, match=r"MuJoCo warns: .*NaN"):
+        import_robot(bad)
+    good = tmp_path / "good.xml"
+    good.write_text(_NAN_MJCF.format(m0="0.2"))
+    assert import_robot(good).robot.n_joints == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["good.xml", "nan.xml"]  # no MUJOCO_LOG.TXT
+
+
+def test_an_mjcf_suffix_is_one_line_and_an_upload_of_one_is_read(tmp_path):
+    """MuJoCo picks its decoder by the suffix and has none for .mjcf ("could not find decoder")."""
+    from omegaturn.explore.robot_choice import robot_from_upload
+    f = tmp_path / "snake.mjcf"
+    f.write_text(_NAN_MJCF.format(m0="0.2"))
+    with pytest.raises(InputError, match=r"reads MJCF from \.xml files only"):
+        get_robot(f)
+    assert robot_from_upload(f.read_bytes(), "snake.mjcf").n_joints == 2  # saved as .xml for MuJoCo

@@ -169,6 +169,8 @@ def robot_from_upload(data: bytes, name: str):
     if len(data) > MAX_FILE_BYTES:
         raise InputError(f"robot file {show(base)}: larger than {MAX_FILE_BYTES} bytes")
     safe = re.sub(r"[^A-Za-z0-9._-]", "_", base)
+    if safe.lower().endswith(".mjcf"):  # saved as .xml: MuJoCo reads MJCF only from .xml files
+        safe = safe[:-5] + ".xml"
     with tempfile.TemporaryDirectory(prefix="ot-robot-") as d:
         path = os.path.join(d, safe)
         with open(path, "wb") as fh:
