@@ -117,20 +117,20 @@ def _load(path):
     if p.suffix.lower() == ".mjcf":  # MuJoCo picks its decoder by the suffix (it has none for .mjcf)
         raise InputError(f"--robot: {show(str(path))}: MuJoCo reads MJCF from .xml files only; "
                          "rename the file (or link it) with the .xml suffix")
-    from ..sim.model import MUJOCO_WARNINGS
-    seen = len(MUJOCO_WARNINGS)
-    try:
-        spec = mujoco.MjSpec.from_file(str(p))
-        # Keep every body: MuJoCo's URDF reader fuses a root link without a joint into the world
-        # (fusestatic), which would take the head link's geometry with it.
-        spec.compiler.fusestatic = False
-        model = spec.compile()
-    except ValueError as e:  # MuJoCo's parse/compile errors
-        first = str(e).strip().splitlines()[0] if str(e).strip() else "cannot be read"
-        raise InputError(f"--robot: {show(str(path))}: MuJoCo cannot read it: {show(first)}") from None
-    new = list(MUJOCO_WARNINGS)[seen:] if len(MUJOCO_WARNINGS) < MUJOCO_WARNINGS.maxlen else []
-    if new:  # e.g. "XML contains a 'NaN'": MuJoCo goes on with a default in its place
-        raise InputError(f"--robot: {show(str(path))}: MuJoCo warns: {show(new[0])}")
+    from ..sim.stability import captured_mujoco_warnings
+    # its warnings collected, not printed nor appended to MUJOCO_LOG.TXT in the current folder
+    with captured_mujoco_warnings() as warned:
+        try:
+            spec = mujoco.MjSpec.from_file(str(p))
+            # Keep every body: MuJoCo's URDF reader fuses a root link without a joint into the world
+            # (fusestatic), which would take the head link's geometry with it.
+            spec.compiler.fusestatic = False
+            model = spec.compile()
+        except ValueError as e:  # MuJoCo's parse/compile errors
+            first = str(e).strip().splitlines()[0] if str(e).strip() else "cannot be read"
+            raise InputError(f"--robot: {show(str(path))}: MuJoCo cannot read it: {show(first)}") from None
+    if warned:  # e.g. "XML contains a 'NaN'": MuJoCo goes on with a default in its place
+        raise InputError(f"--robot: {show(str(path))}: MuJoCo warns: {show(warned[0])}")
     return mujoco, model
 
 

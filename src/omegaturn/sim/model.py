@@ -30,8 +30,6 @@ Only :mod:`omegaturn.sim` imports ``mujoco``.
 
 from __future__ import annotations
 
-import collections
-
 import math
 from dataclasses import dataclass, field
 
@@ -47,26 +45,13 @@ _DEG = math.pi / 180.0
 
 
 
-#: MuJoCo's warning texts since the process started (the newest 100). MuJoCo's own handler prints
-#: each and appends it to ``MUJOCO_LOG.TXT`` in the current folder, a file the user did not ask
-#: for; the package reads the counters (``data.warning``, :mod:`.stability`) and the texts here.
-MUJOCO_WARNINGS: collections.deque = collections.deque(maxlen=100)
-
-
-def _warned(message: str) -> None:
-    MUJOCO_WARNINGS.append(str(message))
-
-
 def mujoco_module():
-    """Import ``mujoco`` (its warnings collected in :data:`MUJOCO_WARNINGS`, not printed or
-    logged to a file) or fail with one line saying how to install it."""
+    """Import ``mujoco`` or fail with one line saying how to install it."""
     try:
         import mujoco
     except ImportError:  # pragma: no cover - exercised only without the extra
         raise InputError("mujoco: not installed; install the optional extra with "
                          "`pip install omegaturn[sim]` (or `pip install mujoco`)") from None
-    if mujoco.get_mju_user_warning() is None:  # a user's own handler is kept
-        mujoco.set_mju_user_warning(_warned)
     return mujoco
 
 
