@@ -308,3 +308,18 @@ def test_the_primitives_cache_warns_about_a_damaged_entry_and_keys_every_solver_
     # a solver differing in a field the key left out (refine) has its own entry
     build_primitives(Robot(), solver=SolverSettings(refine=False), warn=warned.append, **kw)
     assert len(list(tmp_path.iterdir())) == 2 and len(warned) == 1
+
+
+def test_cli_plan_with_an_unstable_mujoco_run_prints_no_errors_and_exits_3(tmp_path, capsys, monkeypatch,
+                                                                           examples_dir):
+    """It printed the position and heading errors of a run whose physics went unstable, exit 0."""
+    import omegaturn.planning.execute as execute
+    monkeypatch.setattr(execute, "run_planned_trial", lambda *a, **k: {
+        "success": False, "position_error_bl": 0.7, "heading_error_deg": 12.0, "stable": False,
+        "message": "qacc NaN"})
+    out = tmp_path / "p.json"
+    rc = main(["plan", "--start", "0,0,0", "--goal", "0.4,0.2", "-o", str(out), "--cache", str(tmp_path / "c"),
+               "--mujoco", "open", "--turn-angles-deg", "180", "--forward", str(examples_dir / "serpenoid.json")])
+    cap = capsys.readouterr()
+    assert rc == 3 and out.exists() and "position_error_bl" not in cap.out
+    assert cap.err.startswith("omegaturn: not converged: the MuJoCo open-loop run became unstable (qacc NaN)")

@@ -234,3 +234,30 @@ def test_mujoco_calibration_short():
     assert abs(cal.ratio[2] - 1.0) < 0.04  # per-cycle spread about 1.5 deg of 85
     assert 0.6 < cal.ratio[1] < 0.95 and cal.ratio[0] == cal.ratio[1]  # scale 0 takes its neighbour's
     assert TurnCalibration.from_dict(cal.to_dict()) == cal
+
+
+def test_cli_turn_with_an_unstable_mujoco_check_exits_3(tmp_path, capsys, monkeypatch):
+    """The MuJoCo check went unstable: no number from it, one line, exit 3 (it printed "unstable"
+    and exited 0); the turn itself, from the quasi-static model, is written."""
+    from omegaturn.commands import turn as turn_cmd
+    monkeypatch.setattr(turn_cmd, "_mujoco", lambda *a: {"mode": "open loop", "stable": False,
+                                                          "trials": [{"stable": False, "message": "qacc NaN"}]})
+    monkeypatch.setattr("omegaturn.commands.mujoco._require_sim", lambda: None)
+    g = tmp_path / "omega.json"
+    g.write_text(json.dumps(OMEGA.to_file_dict()))
+    out = tmp_path / "turn.json"
+    assert main(["turn", "--angle", "10", "--gait", str(g), "--mujoco", "open", "-o", str(out)]) == 3
+    cap = capsys.readouterr()
+    assert cap.err == "omegaturn: not converged: MuJoCo open loop: unstable (qacc NaN)\n" and out.exists()
+    assert "heading error" not in cap.out
+
+
+def test_an_unstable_calibration_trial_is_not_converged_not_bad_input(monkeypatch):
+    """Physics that went unstable is exit 3 (UnstableSimulationError), as every answer that could
+    not be computed; it was an InputError (exit 2, "bad input")."""
+    from omegaturn.schedule import calibration
+    from omegaturn.sim.stability import UnstableSimulationError
+    monkeypatch.setattr(calibration, "_trial", lambda job: {"stable": False, "message": "qacc NaN",
+                                                            "per_cycle_rad": [0.0] * job["cycles"]})
+    with pytest.raises(UnstableSimulationError, match="MuJoCo unstable at scale 0, seed 0"):
+        calibration.calibrate_turning_mujoco(OMEGA, ROBOT, [0.0, 1.0], seeds=1, cycles=1, workers=1)

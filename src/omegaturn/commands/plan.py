@@ -200,6 +200,10 @@ def run(args) -> int:
         m = run_planned_trial(plan, prims, scene, robot, env, closed=args.mujoco == "closed",
                               goal_tol_m=args.goal_tol_bl * L, heading_tol=math.radians(args.heading_tol_deg),
                               plan_kw={"weight": args.weight, "resolution_m": res_bl * L})
+        if not m["stable"]:  # no errors or times of physics that went unstable (exit 3; the plan is written)
+            sys.stderr.write(f"omegaturn: not converged: the MuJoCo {args.mujoco}-loop run became unstable "
+                             f"({m['message']}); the plan is in {args.output}\n")
+            return 3
         print("mujoco " + args.mujoco + " loop: " + ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}"
                                                              for k, v in m.items()))
     return 0

@@ -102,6 +102,7 @@ def _mujoco(args, plan, gait, cal, robot) -> dict:
 
 def run(args) -> int:
     import math
+    import sys
 
     from ..io import load_gait
     from ..media import parse_medium
@@ -141,7 +142,10 @@ def run(args) -> int:
         if mj["stable"]:
             print(f"MuJoCo {mj['mode']}, {args.trials} trial(s): heading error mean {mj['mean_error_deg']:+.2f} deg, "
                   f"worst {mj['worst_error_deg']:+.2f} deg")
-        else:
-            print(f"MuJoCo {mj['mode']}: unstable ({[t['message'] for t in mj['trials'] if not t['stable']][0]})")
+        else:  # no number from physics that went unstable: exit 3 (the turn itself is written)
+            print(f"wrote {args.output}")
+            why = [t['message'] for t in mj['trials'] if not t['stable']][0]
+            sys.stderr.write(f"omegaturn: not converged: MuJoCo {mj['mode']}: unstable ({why})\n")
+            return 3
     print(f"wrote {args.output}")
     return 0

@@ -179,8 +179,10 @@ def calibrate_turning_mujoco(gait: Gait, robot: Robot, scales, *, seeds: int = 3
     jobs = [dict(base, scale=float(a), seed=s) for a in scales for s in range(seeds)]
     out = run_jobs(_trial, jobs, workers=workers, cache=cache, progress=progress)
     bad = [(j["scale"], j["seed"], o["message"]) for j, o in zip(jobs, out) if not o["stable"]]
-    if bad:
-        raise InputError(f"calibration: MuJoCo unstable at scale {bad[0][0]:g}, seed {bad[0][1]} ({bad[0][2]})")
+    if bad:  # the physics, not the input: exit 3 as any answer that could not be computed
+        from ..sim.stability import UnstableSimulationError
+        raise UnstableSimulationError(f"calibration: MuJoCo unstable at scale {bad[0][0]:g}, seed {bad[0][1]} "
+                                      f"({bad[0][2]})")
     per = np.array([o["per_cycle_rad"] for o in out]).reshape(len(scales), seeds * cycles)
     qs = np.array([simulate_schedule(Schedule((Segment(gait, 1, scale=float(a)),)), robot, medium, solver)
                    .heading_change_rad for a in scales])
