@@ -457,3 +457,29 @@ def test_a_full_disk_is_one_line_naming_the_file(tmp_path, capsys, examples_dir)
         with atomic_path(tmp_path / "a.bin", name="out") as tmp:
             raise OSError(28, "No space left on device", str(tmp))  # what a writer raises
     assert sorted(p.name for p in tmp_path.iterdir()) == ["full.png"]  # no temporary file left
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["peg-map", "-o", "OUT", "--gaits", "omega,omega"], "--gaits: 'omega' given twice"),  # ran every trial twice
+    (["peg-map", "-o", "OUT", "--gaits", ""], "--gaits: expected comma-separated names"),  # ran every gait
+    (["compliance-map", "-o", "OUT", "--maps", "servo,"], "--maps: expected comma-separated names"),
+    (["atlas", "-o", "OUT/a.json", "--kinds", "omega,,offset"], "--kinds: expected comma-separated names"),
+    (["turn", "--angle", "10", "--kinds", "omega,omega", "-o", "OUT/t.json"], "--kinds: 'omega' given twice"),
+    (["peg-map", "-o", ""], "output: an empty name"),  # wrote into the current folder
+    (["plan", "--start", "0,0,0", "--goal", "1,0", "-o", "OUT/p.json", "--cache", ""], "--cache: an empty name"),
+    # the permission bits allow it, a file cannot be made there: it failed after the work, naming a temporary file
+    (["plan", "--start", "0,0,0", "--goal", "1,0", "-o", "OUT/p.json", "--cache", "/proc/self/fd"],
+     "--cache: folder '/proc/self/fd' is not writable"),
+])
+def test_list_and_folder_flags_are_checked_before_any_work(tmp_path, capsys, monkeypatch, argv, needle):
+    if "/proc/self/fd" in argv and not os.path.isdir("/proc/self/fd"):
+        pytest.skip("needs /proc (Linux)")
+    monkeypatch.chdir(tmp_path)
+    argv = [a.replace("OUT", str(tmp_path / "out")) for a in argv]
+    try:
+        code = main(argv)
+    except SystemExit as e:
+        code = e.code
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and needle in err, err
+    assert list(tmp_path.iterdir()) == [] or [p.name for p in tmp_path.iterdir()] == ["out"]

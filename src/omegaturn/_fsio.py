@@ -27,6 +27,8 @@ def _reason(e: OSError) -> str:
 
 def check_output_dir(path, *, name: str = "output") -> Path:
     """Create ``path`` (and parents) as a folder, or explain in one line why it cannot be used."""
+    if not str(path).strip():  # Path("") is the current folder: never what an empty value meant
+        raise InputError(f"{name}: an empty name; give a folder")
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise InputError(f"{name}: {show(str(p))} exists and is not a folder")
@@ -39,6 +41,10 @@ def check_output_dir(path, *, name: str = "output") -> Path:
         raise InputError(f"{name}: cannot create folder {show(str(p))}: {_reason(e)}") from None
     if not os.access(p, os.W_OK | os.X_OK):
         raise InputError(f"{name}: folder {show(str(p))} is not writable")
+    try:  # the permission bits are not the whole story (/proc, /sys, a read-only mount, root)
+        tempfile.TemporaryFile(dir=p).close()
+    except OSError as e:
+        raise InputError(f"{name}: folder {show(str(p))} is not writable: {_reason(e)}") from None
     return p
 
 

@@ -72,10 +72,35 @@ def real_arg(flag: str, lo: float = -math.inf, hi: float = math.inf, *, lo_open:
     return parse
 
 
+def cache_from_args(args, flag: str = "--cache"):
+    """The :class:`~omegaturn._jobs.Cache` of ``--cache DIR`` (None for ``none``), its folder checked
+    (created) before any work: one line naming the flag when it cannot be used."""
+    from .._fsio import check_output_dir
+    from .._jobs import Cache
+    if args.cache == "none":
+        return None
+    return Cache(check_output_dir(args.cache, name=flag))
+
+
 def warn_line(line: str) -> None:
     """One ``omegaturn: warning: ...`` line on stderr (what a command says about a cache entry it
     recomputed, where no progress display is up)."""
     sys.stderr.write(f"omegaturn: warning: {line}\n")
+
+
+def names_arg(flag: str):
+    """An argparse ``type`` reading comma-separated names, each given once, none empty (``a,,b``
+    and ``a,a`` are refused: they meant a typo or the same work twice)."""
+    def parse(text: str) -> tuple:
+        vals = tuple(x.strip() for x in text.split(","))
+        if not text.strip() or any(not v for v in vals):
+            raise _ArgError(f"expected comma-separated names, got {text[:60]!r}")
+        twice = sorted({v for v in vals if vals.count(v) > 1})
+        if twice:
+            raise _ArgError(f"{twice[0]!r} given twice")
+        return vals
+    parse.__name__ = "names"
+    return parse
 
 
 def finite_arg():

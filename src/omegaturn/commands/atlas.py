@@ -5,7 +5,8 @@ from __future__ import annotations
 ORDER = 40
 
 from ._common import (add_output_arg, add_robot_args, add_scheduler_arg, add_seed_arg, add_solver_args, int_arg,
-                      output_path, real_arg, robot_from_args, scheduler_from_args, solver_settings, warn_line)
+                      cache_from_args, names_arg, output_path, real_arg, robot_from_args, scheduler_from_args, solver_settings,
+                      warn_line)
 
 
 def register(sub):
@@ -24,7 +25,8 @@ def register(sub):
                    help="optimizer random starts (default the optimizer's)")
     p.add_argument("--local", type=int_arg("--local", 1, 10000), default=None, metavar="INT",
                    help="starts refined locally (default the optimizer's)")
-    p.add_argument("--kinds", default="omega,geometric,offset", metavar="LIST",
+    p.add_argument("--kinds", type=names_arg("--kinds"), default=("omega", "geometric", "offset"),
+                   metavar="LIST",
                    help="comma-separated curves: omega, geometric, offset (default all three)")
     p.add_argument("--mujoco-seeds", type=int_arg("--mujoco-seeds", 0, 100), default=0, metavar="INT",
                    help="also measure each curve's turning per cycle in MuJoCo (flat ground, this many seeded "
@@ -48,17 +50,15 @@ def run(args) -> int:
     from ..design import OptimizeSettings
     from ..media import parse_medium
     from ..planning import build_atlas
-    from .._validate import InputError
 
     output_path(args.output, suffixes=(".json",))
+    cache = cache_from_args(args)
     if args.mujoco_seeds:
         from .mujoco import _require_sim
         _require_sim()
     if args.figure is not None:
         output_path(args.figure, flag="--figure", suffixes=(".png", ".pdf", ".svg"))
-    kinds = tuple(k.strip() for k in args.kinds.split(",") if k.strip())
-    if not kinds:
-        raise InputError("--kinds: give at least one of omega, geometric, offset")
+    kinds = args.kinds
     kw = {k: v for k, v in (("n_starts", args.starts), ("n_local", args.local)) if v is not None}
     robot = robot_from_args(args)
     with scheduler_from_args(args, workers_flag=False) as cluster:  # the optimizations' local runs go there
@@ -66,11 +66,11 @@ def run(args) -> int:
             kw["workers"] = max(1, min(1024, cluster.n_workers))
         atlas = build_atlas(robot, parse_medium(args.medium), k_f=args.k_f, scales=np.linspace(0, 1, args.scales),
                             kinds=kinds, optimizer=OptimizeSettings(**kw), solver=solver_settings(args),
-                            seed=args.seed, cache=None if args.cache == "none" else args.cache, warn=warn_line)
+                            seed=args.seed, cache=cache, warn=warn_line)
         if args.mujoco_seeds:
             from ..planning import calibrate_atlas
             atlas = calibrate_atlas(atlas, seeds=args.mujoco_seeds, cycles=args.mujoco_cycles,
-                                    cache=None if args.cache == "none" else args.cache)
+                                    cache=cache)
     atlas.save(args.output)
     if args.figure is not None:
         from ..planning.plots import plot_atlas

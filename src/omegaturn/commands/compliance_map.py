@@ -6,21 +6,14 @@ from __future__ import annotations
 
 ORDER = 42
 
-import argparse
 import json
 
-from ._common import add_robot_file_arg, add_scheduler_arg, add_seed_arg, robot_spec_from_args, scheduler_from_args
+from ._common import (add_robot_file_arg, add_scheduler_arg, add_seed_arg, names_arg, robot_spec_from_args,
+                      scheduler_from_args)
 from .mujoco import _floats, _require_sim, check_workers, progress_bar
 
 RESULT = "compliance_map.json"
 MAP_NAMES = ("servo", "spacing", "gains", "friction")
-
-
-def _names(text):
-    vals = tuple(x.strip() for x in text.split(",") if x.strip())
-    if not vals:
-        raise argparse.ArgumentTypeError("expected comma-separated names")
-    return vals
 
 
 def register(sub):
@@ -31,7 +24,8 @@ def register(sub):
                                    "and a trial cache go to DIR. Default resolution ~610 trials of 3 cycles; "
                                    "--quick ~160 of 2.")
     p.add_argument("-o", "--output", metavar="DIR", help="output folder (results, figures, cache); required")
-    p.add_argument("--maps", type=_names, default=MAP_NAMES, help="maps to run (default servo,spacing,gains,friction)")
+    p.add_argument("--maps", type=names_arg("--maps"), default=MAP_NAMES,
+                   help="maps to run (default servo,spacing,gains,friction)")
     p.add_argument("--quick", action="store_true", help="coarse grids, 3 trials of 2 cycles per cell")
     p.add_argument("--trials", type=int, default=None, help="trials per cell and mode (default 6; quick 3)")
     p.add_argument("--cycles", type=int, default=None, help="cycles per trial (default 3; quick 2)")
@@ -41,7 +35,7 @@ def register(sub):
     g.add_argument("--torque-limits-nm", type=_floats("--torque-limits-nm"), default=None,
                    help="servo map: torque limits")
     g.add_argument("--spacings-bl", type=_floats("--spacings-bl"), default=None, help="spacing map: peg spacings")
-    g.add_argument("--servo-classes", type=_names, default=None,
+    g.add_argument("--servo-classes", type=names_arg("--servo-classes"), default=None,
                    help="spacing map: servo classes from default, ax12, xl430, xm430, xm540, "
                         "x8-9 (HEBI series-elastic) (default: all but x8-9)")
     g.add_argument("--torque-units-nm", type=_floats("--torque-units-nm"), default=None,

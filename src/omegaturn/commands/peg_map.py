@@ -10,6 +10,7 @@ from ._common import (
     add_scheduler_arg,
     add_seed_arg,
     int_arg,
+    names_arg,
     real_arg,
     robot_spec_from_args,
     scheduler_from_args,
@@ -18,10 +19,6 @@ from ._common import (
 ORDER = 42
 
 FILES = ("peg_map.json", "peg_map.png")
-
-
-def _names(text: str) -> tuple:
-    return tuple(x.strip() for x in text.split(",") if x.strip())
 
 
 def register(sub):
@@ -33,7 +30,7 @@ def register(sub):
                                    "write); finished trials are cached in DIR/.cache. The full map (3 gaits x 9 "
                                    "spacings x 200 poses = 5400 trials) is meant for a cluster: --scheduler.")
     p.add_argument("-o", "--output", default="peg_map", metavar="DIR", help="output folder (default peg_map/)")
-    p.add_argument("--gaits", type=_names, default=None, metavar="A,B",
+    p.add_argument("--gaits", type=names_arg("--gaits"), default=None, metavar="A,B",
                    help="gaits: omega, offset, geometric, frequency (default omega,offset,geometric)")
     p.add_argument("--spacings", type=_floats("spacings"), default=None, metavar="BL,BL",
                    help="peg spacings in body lengths (default 0.2 to 0.6 in steps of 0.05)")

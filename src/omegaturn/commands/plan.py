@@ -124,7 +124,7 @@ def _primitives(args, robot, turn_gait, narrow, medium, solver):
     angles = args.turn_angles_deg or _turn_angles("10,20,45,90" if narrow else "45,90,135,180")
     return build_primitives(robot, medium, solver, turn_gait=turn_gait, forward_gait=fwd, angles_deg=angles,
                             forward_cycles=(1, 2, 4, 8), steered=args.steered,
-                            cache=None if args.cache == "none" else args.cache, warn=warn_line)
+                            cache=args.cache, warn=warn_line)
 
 
 def run(args) -> int:
@@ -138,13 +138,14 @@ def run(args) -> int:
     from ..planning import PlanNotFoundError, Scene, plan_path
     from ..quasistatic import se2_compose
     from ..schedule import save_schedule, simulate_schedule
-    from ._common import robot_spec_from_args, solver_settings
+    from ._common import cache_from_args, robot_spec_from_args, solver_settings
 
     output_path(args.output, suffixes=(".json",))
     if args.figure is not None:
         output_path(args.figure, flag="--figure", suffixes=(".png", ".pdf", ".svg"))
     if args.animate is not None:
         output_path(args.animate, flag="--animate", suffixes=(".gif",))
+    args.cache = cache_from_args(args)  # its folder checked before any work
     turn_gait, robot = _turn_gait(args)
     robot = robot_spec_from_args(args, robot) if turn_gait is not None else (robot_spec_from_args(args) or robot)
     L = robot.body_length_m

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 ORDER = 41
 
-from ._common import (add_output_arg, add_robot_args, add_solver_args, int_arg, output_path, real_arg,
-                      robot_from_args, solver_settings)
+from ._common import (add_output_arg, add_robot_args, add_solver_args, int_arg, names_arg, output_path,
+                      real_arg, robot_from_args, solver_settings)
 
 
 def register(sub):
@@ -20,7 +20,7 @@ def register(sub):
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--gait", metavar="JSON", help="turning gait file (full amplitude)")
     src.add_argument("--atlas", metavar="JSON", help="atlas file (omegaturn atlas); its --kinds curves are used")
-    p.add_argument("--kinds", default="omega", metavar="LIST",
+    p.add_argument("--kinds", type=names_arg("--kinds"), default=("omega",), metavar="LIST",
                    help="with --atlas: comma-separated curves that compete (fewest cycles, then smallest "
                         "swept area): omega, geometric, offset (default omega)")
     p.add_argument("--for", dest="plan_for", choices=("quasistatic", "mujoco"), default="quasistatic",
@@ -56,9 +56,7 @@ def _gaits(args):
         gait, robot = load_gait(args.gait)
         return [gait], [None], robot
     atlas = load_atlas(args.atlas)
-    kinds = [k.strip() for k in args.kinds.split(",") if k.strip()]
-    if not kinds:
-        raise InputError("--kinds: give at least one of omega, geometric, offset")
+    kinds = list(args.kinds)
     for k in kinds:
         if k not in atlas.curves:
             raise InputError(f"--kinds: the atlas has no {k!r} curve (it has {', '.join(atlas.curves)})")
