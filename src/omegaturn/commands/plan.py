@@ -196,15 +196,25 @@ def run(args) -> int:
     print(f"end pose (simulated): x {end[0] / L:+.3f} BL, y {end[1] / L:+.3f} BL, heading {math.degrees(end[2]):+.1f} deg")
     print(f"wrote {args.output}")
     if args.mujoco is not None:
-        from ..planning.execute import run_planned_trial
         env = {"kind": kind, "spacing_bl": spacing, "peg_diameter_m": args.peg_diameter_m}
-        m = run_planned_trial(plan, prims, scene, robot, env, closed=args.mujoco == "closed",
-                              goal_tol_m=args.goal_tol_bl * L, heading_tol=math.radians(args.heading_tol_deg),
-                              plan_kw={"weight": args.weight, "resolution_m": res_bl * L})
-        if not m["stable"]:  # no errors or times of physics that went unstable (exit 3; the plan is written)
-            sys.stderr.write(f"omegaturn: not converged: the MuJoCo {args.mujoco}-loop run became unstable "
-                             f"({m['message']}); the plan is in {args.output}\n")
-            return 3
-        print("mujoco " + args.mujoco + " loop: " + ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}"
-                                                             for k, v in m.items()))
+        return _run_in_mujoco(args, plan, prims, scene, robot, env, res_bl * L)
+    return 0
+
+
+def _run_in_mujoco(args, plan, prims, scene, robot, env, resolution_m) -> int:
+    """``--mujoco``: the plan run in MuJoCo; exit 3 (no numbers) when its physics went unstable."""
+    import math
+    import sys
+
+    from ..planning.execute import run_planned_trial
+    L = robot.body_length_m
+    m = run_planned_trial(plan, prims, scene, robot, env, closed=args.mujoco == "closed",
+                          goal_tol_m=args.goal_tol_bl * L, heading_tol=math.radians(args.heading_tol_deg),
+                          plan_kw={"weight": args.weight, "resolution_m": resolution_m})
+    if not m["stable"]:  # no errors or times of physics that went unstable (the plan is written)
+        sys.stderr.write(f"omegaturn: not converged: the MuJoCo {args.mujoco}-loop run became unstable "
+                         f"({m['message']}); the plan is in {args.output}\n")
+        return 3
+    print("mujoco " + args.mujoco + " loop: " + ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}"
+                                                         for k, v in m.items()))
     return 0
