@@ -75,3 +75,17 @@ def test_an_edited_helper_in_another_file_is_compiled_again(tmp_path):
     f.write_text(text.replace("return math.sqrt(g0 * g0", "return 2.0 * math.sqrt(g0 * g0"))
     assert run() == "10.0"
     assert len(list((root / "__pycache__").glob("kernels-*"))) == 2  # the old folder is kept a while
+
+
+def test_every_import_form_is_followed(tmp_path, monkeypatch):
+    """``from . import a as b``, a parenthesized list over lines, absolute ``from omegaturn.x``
+    and ``import omegaturn.x``: each names a module whose globals a kernel may compile in."""
+    root = tmp_path / "omegaturn"
+    (root / "sub").mkdir(parents=True)
+    for name in ("a", "b", "c", "e", "f", "sub/__init__", "sub/d"):
+        (root / f"{name}.py").write_text("")
+    (root / "_compiled.py").write_text("from . import a as aa\nfrom .b import (\n    x,\n    y as z)\n"
+                                       "import omegaturn.c\nfrom omegaturn.sub import d\nfrom omegaturn import e\n")
+    monkeypatch.setattr(_compiled, "KERNEL_MODULES", ("_compiled",))
+    assert sorted(_compiled.kernel_sources(root)) == ["_compiled.py", "a.py", "b.py", "c.py", "e.py",
+                                                      "sub/__init__.py", "sub/d.py"]  # not f.py

@@ -7,6 +7,7 @@ disabled on every emulated servo, and the run phase must send exactly the export
 import json
 import signal
 import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -280,3 +281,31 @@ def test_cli_refusals(examples_dir, capsys, argv, msg):
     assert code == 2
     err = capsys.readouterr().err
     assert err.startswith("omegaturn: error: ") and msg in err and err.count("\n") == 1
+
+
+def test_cli_run_sigterm_is_143_and_disables_torque(examples_dir, tmp_path):
+    """SIGTERM (a batch scheduler's time limit) during an emulated run: exit 143 as every command,
+    with the torque disabled (it reported 130, "interrupted")."""
+    import os
+    import subprocess
+    import sys
+    import time
+    src = str(Path(__file__).resolve().parents[1] / "src")
+    env = dict(os.environ, PYTHONPATH=src + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    p = subprocess.Popen([sys.executable, "-m", "omegaturn.cli", "run", str(examples_dir / "omega_turn.json"),
+                          "--emulate", "--period-s", "3", "--cycles", "20", "--watchdog-ms", "1000",
+                          "--bus-watchdog-ms", "2000"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    try:
+        assert p.stdout.readline().startswith("emulated bus on ")
+        time.sleep(4.0)  # homing, then streaming
+        p.send_signal(signal.SIGTERM)
+        out, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+    assert p.returncode == 143, err
+    assert err.strip().splitlines()[-1].startswith("omegaturn: terminated (SIGTERM)") and "Traceback" not in err
+    if "ticks at" in out:  # stopped while streaming: the runner's own clean-up ran
+        assert "torque disabled on every servo" in err

@@ -204,20 +204,21 @@ def test_a_failing_job_raises_here_and_leaves_no_worker():
     assert set(children(os.getpid())) <= before
 
 
-def _sigint_shielded(pid) -> bool | None:
-    """Whether SIGINT is blocked or ignored in process ``pid`` (None: gone)."""
+def _sigint_shielded(pid, sig: int = 2) -> bool | None:
+    """Whether signal ``sig`` (SIGINT) is blocked or ignored in process ``pid`` (None: gone)."""
     try:
         with open(f"/proc/{pid}/status") as f:
             st = dict(line.split(":", 1) for line in f.read().splitlines())
     except OSError:
         return None
-    return bool((int(st["SigBlk"], 16) | int(st["SigIgn"], 16)) & (1 << (2 - 1)))
+    return bool((int(st["SigBlk"], 16) | int(st["SigIgn"], 16)) & (1 << (sig - 1)))
 
 
 @pytest.mark.skipif(not os.path.exists("/proc/self/stat"), reason="needs /proc (Linux)")
 def test_pool_workers_are_shielded_from_ctrl_c_from_their_first_instant(monkeypatch):
     """A Ctrl-C cannot reach a worker before its initializer ignores it (a KeyboardInterrupt
-    traceback from each): the workers are forked with it blocked. The initializer is made slow
+    traceback from each), nor a SIGTERM before it resets the command line's handler (a Terminated
+    traceback): the workers are forked with both blocked. The initializer is made slow
     here, so that the instant lasts 1 s and is looked at many times."""
     import threading
     import time
@@ -232,9 +233,18 @@ def test_pool_workers_are_shielded_from_ctrl_c_from_their_first_instant(monkeypa
     monkeypatch.setattr(_jobs, "_worker_init", slow_init)
     before, seen, stop = set(children(os.getpid())), [], threading.Event()
 
+    def masks(pid):
+        try:
+            with open(f"/proc/{pid}/status") as f:
+                st = dict(line.split(":", 1) for line in f.read().splitlines())
+        except OSError:
+            return None
+        blk, ign = int(st["SigBlk"], 16), int(st["SigIgn"], 16)
+        return bool(blk & 2), bool(ign & 2), bool(blk & (1 << 14))  # SIGINT blocked, ignored; SIGTERM blocked
+
     def look():
         while not stop.is_set():
-            seen.extend(_sigint_shielded(w) for w in set(children(os.getpid())) - before)
+            seen.extend(masks(w) for w in set(children(os.getpid())) - before)
             time.sleep(0.01)
 
     t = threading.Thread(target=look)
@@ -246,7 +256,9 @@ def test_pool_workers_are_shielded_from_ctrl_c_from_their_first_instant(monkeypa
         t.join()
     assert out == [square(Job(float(i))) for i in range(4)]
     seen = [s for s in seen if s is not None]
-    assert len(seen) > 20 and all(seen), seen.count(False)
+    # before the initializer: both blocked; after: Ctrl-C ignored (SIGTERM back to its default)
+    assert all((blk_int and blk_term) or (ign_int and not blk_int) for blk_int, ign_int, blk_term in seen), seen
+    assert sum(blk_int for blk_int, _, _ in seen) > 20  # the 1 s before the initializer was looked at
     assert not _sigint_shielded(os.getpid())  # the calling process's mask is restored
 
 

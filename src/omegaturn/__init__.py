@@ -5,8 +5,6 @@ Implements the quasi-static model, geometric design tools and physics-engine stu
 (Wang, Chong et al.). SI units and radians inside; degrees only at the edges.
 """
 
-import importlib
-
 __version__ = "0.1.0"
 
 #: The package's front names and the module of each, imported on first use (PEP 562): ``import
@@ -22,11 +20,22 @@ __all__ = ["Robot", "TwoWave", "Geometric", "Serpenoid", "Offset", "TEMPLATES", 
 
 
 def __getattr__(name):
+    """A front name, or a subpackage or module (``omegaturn.quasistatic`` after ``import omegaturn``,
+    as when the front names were imported eagerly), imported on first use."""
+    import importlib
     if name in _FRONT:
         value = getattr(importlib.import_module(_FRONT[name], __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    elif name.isidentifier() and not name.startswith("__"):
+        try:
+            value = importlib.import_module(f"{__name__}.{name}")
+        except ModuleNotFoundError as e:
+            if e.name != f"{__name__}.{name}":
+                raise  # the module exists and failed to import something else
+            raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value
+    return value
 
 
 def __dir__():

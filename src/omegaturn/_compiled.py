@@ -20,6 +20,7 @@ import hashlib
 import math
 import os
 import re
+import threading
 import time
 from pathlib import Path
 
@@ -39,7 +40,12 @@ KERNEL_MODULES = ("_compiled", "design/_clearance_grad", "design/_two_wave_kerne
                   "sim/_tick_kernel")
 
 _ROOT = Path(__file__).resolve().parent
-_IMPORT = re.compile(rb"^[ \t]*from[ \t]+(\.+)([\w.]*)[ \t]+import[ \t]+\(?([\w, \t]*)", re.M)
+#: ``from .x import a, b as c`` / ``from omegaturn.x import (a,\n b)`` (relative or absolute), and
+#: ``import omegaturn.x.y``, at any indentation (an import inside a function counts too: more
+#: modules in the digest only means a recompile more often).
+_FROM = re.compile(rb"^[ \t]*from[ \t]+(\.+|omegaturn\b\.?)([\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n#;]*)", re.M)
+_IMPORT = re.compile(rb"^[ \t]*import[ \t]+omegaturn\.([\w.]+)", re.M)
+_CONFIG_LOCK = threading.Lock()
 #: Folders of older sources' caches kept besides the newest (the others go once unused for an hour).
 _KEEP = 4
 
@@ -62,15 +68,20 @@ def kernel_sources(root: Path = _ROOT) -> dict:
             continue
         seen[f] = f.read_bytes()
         pkg = list(f.parent.relative_to(root).parts)
-        for dots, mod, names in _IMPORT.findall(seen[f]):
-            up = len(dots) - 1
+        for lead, mod, names in _FROM.findall(seen[f]):
+            up = len(lead) - 1 if lead.startswith(b".") else len(pkg)  # absolute: from the package root
             if up > len(pkg):
                 continue
             base = pkg[:len(pkg) - up] + [x for x in mod.decode().split(".") if x]
-            for parts in [base] + [base + [n.strip()] for n in names.decode().split(",") if n.strip()]:
+            listed = [n.split()[0] for n in names.decode().strip("() \t\r\n").replace("\n", ",").split(",")
+                      if n.split()]
+            for parts in [base] + [base + [n] for n in listed]:
                 g = module_file(parts)
                 if g is not None:
                     todo.append(g)
+        for mod in _IMPORT.findall(seen[f]):
+            parts = mod.decode().split(".")
+            todo += [g for g in (module_file(parts[:k]) for k in range(1, len(parts) + 1)) if g is not None]
     return {f.relative_to(root).as_posix(): b for f, b in sorted(seen.items())}
 
 
@@ -99,11 +110,20 @@ def kernel_cache_dir() -> Path | None:
     ``$NUMBA_CACHE_DIR/omegaturn`` when that is set); None where none can be written (kernels
     are then compiled in each process). Folders of other sources are removed once they are not
     among the newest few and unused for an hour."""
+    def user_cache():
+        try:
+            return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "omegaturn"
+        except (RuntimeError, KeyError):  # no home folder (a uid without a passwd entry)
+            return None
+
     user = os.environ.get("NUMBA_CACHE_DIR")
-    xdg = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "omegaturn"
-    bases = [Path(user) / "omegaturn"] if user else [_ROOT / "__pycache__", xdg]
+    # numba's own order: the folder asked for, else beside the sources, else the user's cache
+    bases = ([lambda: Path(user) / "omegaturn"] if user else []) + [lambda: _ROOT / "__pycache__", user_cache]
     name = f"kernels-{_digest()}"
-    for base in bases:
+    for where in bases:
+        base = where()
+        if base is None:
+            continue
         d = base / name
         if _writable(d):
             os.utime(d)  # its last use, for the pruning of the others
@@ -136,13 +156,15 @@ def njit(f):
     if d is None:  # pragma: no cover - nowhere to write
         return numba.njit(cache=False, fastmath=False)(f)
     # numba's locator of a user-given folder reads numba.config.CACHE_DIR when the function is
-    # decorated, and keeps the path: set only for this decoration, so other numba users are untouched
-    old = numba.config.CACHE_DIR
-    numba.config.CACHE_DIR = str(d)
-    try:
-        return numba.njit(cache=True, fastmath=False)(f)
-    finally:
-        numba.config.CACHE_DIR = old
+    # decorated, and keeps the path: set only for this decoration (one at a time), so other numba
+    # users are untouched (but for one decorating in another thread in that instant)
+    with _CONFIG_LOCK:
+        old = numba.config.CACHE_DIR
+        numba.config.CACHE_DIR = str(d)
+        try:
+            return numba.njit(cache=True, fastmath=False)(f)
+        finally:
+            numba.config.CACHE_DIR = old
 
 
 @njit

@@ -258,7 +258,7 @@ def as_cache(cache) -> Cache | None:
 # --------------------------------------------------------------------------------------------
 
 @contextlib.contextmanager
-def ctrl_c_blocked(*, resource_tracker: bool = False):
+def ctrl_c_blocked(*, resource_tracker: bool = False, sigterm: bool = False):
     """Ctrl-C (SIGINT) blocked in the calling thread for the block, for starting processes and
     threads that must not get it: they inherit the mask (a fork or spawn keeps it across exec), so
     a terminal's Ctrl-C, which goes to the whole process group, cannot interrupt them before they
@@ -266,7 +266,9 @@ def ctrl_c_blocked(*, resource_tracker: bool = False):
 
     ``resource_tracker``: start multiprocessing's resource tracker first (spawn and forkserver
     start it with their first process, and starting it unblocks the signals it blocks meanwhile,
-    Ctrl-C included, in the thread that starts it).
+    Ctrl-C included, in the thread that starts it). ``sigterm``: block SIGTERM too (forked workers
+    inherit the command line's SIGTERM handler until their initializer resets it; they must
+    unblock both themselves).
     """
     if not hasattr(signal, "pthread_sigmask"):  # pragma: no cover - not POSIX
         yield
@@ -274,7 +276,7 @@ def ctrl_c_blocked(*, resource_tracker: bool = False):
     if resource_tracker:
         from multiprocessing import resource_tracker as tracker
         tracker.ensure_running()
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM} if sigterm else {signal.SIGINT})
     try:
         yield
     finally:
@@ -302,8 +304,8 @@ def _watch_parent(parent_pid: int) -> None:
 def _worker_init(parent_pid: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the calling process's to handle
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # the pool's terminate() (the command line's handler is not ours)
-    if hasattr(signal, "pthread_sigmask"):  # forked with it blocked (_pool_map): now ignored instead
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    if hasattr(signal, "pthread_sigmask"):  # forked with both blocked (_pool_map): now set as above
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
     _set_parent_death_signal()
     if os.getppid() != parent_pid:  # the parent died before the signal was armed
         os._exit(1)
@@ -323,9 +325,10 @@ def _pool_map(fn, items: list, workers: int):
     # The workers are forked with Ctrl-C blocked, until _worker_init ignores it: one in that instant
     # would otherwise raise KeyboardInterrupt in them (a traceback each). The pool's threads keep it
     # blocked (so do the workers they start to replace one that died).
-    with ctrl_c_blocked(resource_tracker=ctx.get_start_method() != "fork"):
-        pool = ctx.Pool(min(workers, len(items)), initializer=_worker_init, initargs=(os.getpid(),))
-    try:
+    pool = None
+    try:  # created inside the try: a Ctrl-C held back meanwhile is delivered as the mask is lifted
+        with ctrl_c_blocked(resource_tracker=ctx.get_start_method() != "fork", sigterm=True):
+            pool = ctx.Pool(min(workers, len(items)), initializer=_worker_init, initargs=(os.getpid(),))
         it = pool.imap_unordered(_indexed, [(fn, i, j) for i, j in items])
         for _ in range(len(items)):
             while True:  # short waits keep the calling process responsive to signals
@@ -337,8 +340,9 @@ def _pool_map(fn, items: list, workers: int):
         pool.close()
         pool.join()
     except BaseException:
-        pool.terminate()
-        pool.join()
+        if pool is not None:
+            pool.terminate()
+            pool.join()
         raise
 
 

@@ -96,10 +96,6 @@ def _os_error_line(e: OSError) -> str:
     return f"{what}: {' -> '.join(names)}" if names else what
 
 
-def _not_converged_type():
-    """``NotConvergedError`` if the solver was imported (it cannot have been raised otherwise)."""
-    qs = sys.modules.get("omegaturn.quasistatic")
-    return getattr(qs, "NotConvergedError", None)
 
 
 def main(argv=None) -> int:
@@ -152,8 +148,8 @@ def _main(argv) -> int:
         sys.stderr.write(f"omegaturn: error: {_os_error_line(e)}\n")
         return EXIT_INPUT
     except Exception as e:
-        nc = _not_converged_type()
-        if nc is not None and isinstance(e, nc):
+        from ._validate import NotConvergedError  # (light: the solver re-exports it)
+        if isinstance(e, NotConvergedError):
             sys.stderr.write(f"omegaturn: not converged: {e}\n")
             return EXIT_NOT_CONVERGED
         raise

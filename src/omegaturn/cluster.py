@@ -243,13 +243,14 @@ def connect(address: str, *, timeout_s: float = 5.0, check_code: bool = True,
         # Ctrl-C blocked while it starts: its event-loop thread, and so every worker process its
         # nannies start (then, or later to replace a lost one), inherit the mask. A terminal's
         # Ctrl-C goes to the whole process group; this process handles it (closing the cluster)
-        with _same_numeric_environment(), ctrl_c_blocked(resource_tracker=True):
-            local = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                             dashboard_address=":0", silence_logs=logging.CRITICAL, **kw)
-        try:
+        try:  # a Ctrl-C held back while it starts is delivered as the mask is lifted: inside the try
+            with _same_numeric_environment(), ctrl_c_blocked(resource_tracker=True):
+                local = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                                 dashboard_address=":0", silence_logs=logging.CRITICAL, **kw)
             client = distributed.Client(local, set_as_default=False)
         except BaseException:
-            local.close()
+            if local is not None:
+                local.close()
             raise
         addr = local.scheduler_address
     else:

@@ -183,9 +183,10 @@ def run(args) -> int:
         print(f"{tm['ticks']} ticks at {tm['rate_hz']:.2f} Hz; period jitter {tm['period_jitter_std_ms']:.2f} ms "
               f"std, {tm['period_error_max_ms']:.2f} ms max; tick {tm['tick_mean_ms']:.2f} ms mean; "
               f"clipped joint-ticks: {result.position_clips} position, {result.velocity_clips} velocity")
-    if result.status == "interrupted":
-        sys.stderr.write(f"omegaturn: interrupted ({off})\n")
-        return 130
+    if result.status == "interrupted":  # Ctrl-C 130, SIGTERM 143, as every command
+        sigterm = "SIGTERM" in result.message
+        sys.stderr.write(f"omegaturn: {'terminated (SIGTERM)' if sigterm else 'interrupted'} ({off})\n")
+        return 143 if sigterm else 130
     if result.status != "ok":
         sys.stderr.write(f"omegaturn: stopped: {result.message} ({off})\n")
         return EXIT_STOPPED
