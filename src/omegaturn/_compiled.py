@@ -93,13 +93,13 @@ def _digest(root: Path = _ROOT) -> str:
 
 
 def _writable(d: Path) -> bool:
+    """``d`` made and writable (the output folders' own check)."""
+    from ._fsio import check_output_dir
+    from ._validate import InputError
     try:
-        d.mkdir(parents=True, exist_ok=True)
-        probe = d / f".probe-{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
+        check_output_dir(d, name="kernel cache")
         return True
-    except OSError:
+    except InputError:
         return False
 
 

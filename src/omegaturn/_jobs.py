@@ -238,9 +238,9 @@ class Cache:
         return _reuse(self, kind, key, None, None, warn)
 
     def store(self, kind: str, key: str, job, result) -> None:
-        """Write one entry atomically (temporary file + rename)."""
-        from ._fsio import check_output_dir, write_text
-        check_output_dir(self.directory, name="cache")
+        """Write one entry atomically (temporary file + rename; the folder is checked and created
+        by the write)."""
+        from ._fsio import write_text
         entry = {"format": self.FORMAT, "kind": kind, "key": key, "code": self.code, "job": canonical(job),
                  "digest": digest(result), "result": result}
         write_text(self.path(kind, key), json.dumps(entry, indent=1, allow_nan=True), name="cache")

@@ -96,8 +96,6 @@ def _os_error_line(e: OSError) -> str:
     return f"{what}: {' -> '.join(names)}" if names else what
 
 
-
-
 def main(argv=None) -> int:
     """Run the ``omegaturn`` command.
 

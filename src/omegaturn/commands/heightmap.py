@@ -24,12 +24,13 @@ def add_output_arg(p, metavar: str, what: str):
     p.add_argument("--out", dest="output", help=argparse.SUPPRESS)
 
 
-def output_path(args, *, name: str = "output"):
-    """The checked ``-o/--output`` path (one-line InputError when missing or unusable)."""
-    from .._fsio import check_output_file
+def output_path(args, *, name: str = "output", suffixes: tuple[str, ...] | None = None):
+    """The checked ``-o/--output`` path (one-line InputError when missing, unusable or, with
+    ``suffixes``, not ending with one of them)."""
+    from ._common import output_path as checked
     if not args.output:
         raise InputError(f"{name}: give the file to write with -o/--output")
-    return check_output_file(args.output, name=name)
+    return checked(args.output, flag=name, suffixes=suffixes)
 
 
 def add_robot_args(p, *, defaults_from_gait: bool):
@@ -132,11 +133,8 @@ def run(args) -> int:
     check_choice("linearization", args.linearization, ("harmonic", "axes"))
     law = parse_medium(args.medium)
     solver = solver_settings(args)
-    output_path(args)
     from ._common import FIGURE_SUFFIXES
-    if not str(args.output).lower().endswith(FIGURE_SUFFIXES):
-        from .._validate import show
-        raise InputError(f"output: {show(str(args.output))} must end with {' or '.join(FIGURE_SUFFIXES)}")
+    output_path(args, suffixes=FIGURE_SUFFIXES)
     if args.save:
         check_output_file(args.save, name="save")
     rot, ok = rotation_per_cycle([gait], robot, law, solver)

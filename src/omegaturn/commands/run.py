@@ -7,6 +7,7 @@ ORDER = 16
 
 import argparse
 
+from .._signals import EXIT_INTERRUPTED, EXIT_TERMINATED
 from ._common import add_robot_file_arg, int_arg, output_path, real_arg, robot_spec_from_args
 
 EXIT_STOPPED = 4  # stopped for safety: a bus error or a watchdog trip (torque disabled)
@@ -184,9 +185,9 @@ def run(args) -> int:
               f"std, {tm['period_error_max_ms']:.2f} ms max; tick {tm['tick_mean_ms']:.2f} ms mean; "
               f"clipped joint-ticks: {result.position_clips} position, {result.velocity_clips} velocity")
     if result.status == "interrupted":  # Ctrl-C 130, SIGTERM 143, as every command
-        sigterm = "SIGTERM" in result.message
+        sigterm = "SIGTERM" in result.message  # the runner's own words for the two
         sys.stderr.write(f"omegaturn: {'terminated (SIGTERM)' if sigterm else 'interrupted'} ({off})\n")
-        return 143 if sigterm else 130
+        return EXIT_TERMINATED if sigterm else EXIT_INTERRUPTED
     if result.status != "ok":
         sys.stderr.write(f"omegaturn: stopped: {result.message} ({off})\n")
         return EXIT_STOPPED
