@@ -161,3 +161,69 @@ def test_piles_poured_ahead_are_the_ones_the_trials_use(monkeypatch):
     assert len(scene.layout.obstacles) == len(pile.pos)
     with pytest.raises(AssertionError, match="poured again"):  # another trial seed: another pile
         build_scene(g, robot, SMALL, seed=6)
+
+
+def test_a_pile_of_too_many_rocks_is_refused_in_one_line(capsys):
+    """The pile's rock count is known before any pour (dimensionless: diameter, disc and layers in
+    body lengths); 0.01 BL rocks over the default disc would be about 100,000, which MuJoCo could
+    not allocate (and a pour of 390 rocks already takes over a minute)."""
+    from omegaturn.cli import main
+    from omegaturn.sim.rockpile import MAX_ROCKS, _pile_design, rock_counts
+    # the estimate is the design's count: the default pile has 121 bed and 81 poured rocks
+    v, p, q, bed = _pile_design(RockPile(), np.random.default_rng(0), 0.3, 1.1)
+    n_bed, n_pour = rock_counts(0.3, 1.1, 1.5)
+    assert abs(n_bed - int(bed.sum())) <= 3 and n_pour == len(v) - int(bed.sum())  # the lattice may differ by a few
+    with pytest.raises(InputError, match=rf"rock_diameter_bl 0.01 .* more than {MAX_ROCKS}"):
+        RockPile(rock_diameter_bl=0.01)
+    RockPile(rock_diameter_bl=0.1, extent_bl=1.0, layers=1.0)  # 121 + 400 + bed: allowed
+    rc = main(["mujoco", "examples/omega_turn.json", "--env", "rockpile", "--rock-diameter-bl", "0.01"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "rock pile: rock_diameter_bl 0.01" in err
+
+
+@pytest.mark.parametrize("kw", [dict(layers=0.0), dict(rock_diameter_bl=5.0)])
+def test_a_pile_with_nothing_poured_is_its_bed(kw):
+    """No rock to pour (no layers, or rocks wider than the disc: round(1.5 (1.1 / 2.5)^2) = 0):
+    the bed alone is the pile, at rest from the start (both were a ValueError traceback)."""
+    env = RockPile(**kw)
+    pile = _pour_cached.__wrapped__(env, Robot().body_length_m, 0)
+    assert pile.bed.all() and len(pile.pos) >= 1 and pile.pour_s == 0.0 and pile.failure == ""
+
+
+def test_a_pile_that_did_not_come_to_rest_gives_an_unstable_trial(monkeypatch):
+    """A pour stopped by its time limit with rocks still moving is not the settled pile the model
+    describes: the trial is "unstable", says why, and has no turning number (it used to fix the
+    moving rocks where they were and report the trial). rock_friction 0 never settles (1.7 m/s
+    after 8 s); here the limit is cut to 0.3 s so the default pile is still falling."""
+    import omegaturn.sim.rockpile as rp
+    monkeypatch.setattr(rp, "POUR_MAX_S", 0.3)
+    env = RockPile(pile_seed=987654321)  # a pile no other test pours (the per-process cache)
+    g, robot = study_gaits()["omega"]
+    try:
+        pile = pour_pile(env, robot.body_length_m, 987654321)
+        assert "still moved after 0.3 s of pouring" in pile.failure and "seed 987654321" in pile.failure
+        res = run_trial(g, robot, env, sim=SimSettings(cycles=1), seed=0)
+        assert res.status == "unstable" and "rock pile of seed 987654321 cannot be trusted" in res.message
+        assert np.isnan(res.per_cycle_rad).all() and len(res.t) == 1  # nothing simulated on it
+        # a schedule run in MuJoCo (turn --mujoco, plan --mujoco) on that pile: unstable, no heading
+        from omegaturn.schedule import Schedule, Segment
+        from omegaturn.schedule.mujoco_run import run_schedule_mujoco
+        run = run_schedule_mujoco(Schedule((Segment(g, 1),)), robot, env, seed=0)
+        assert not run.stable and "cannot be trusted" in run.message and len(run.t) == 1
+    finally:
+        _pour_cached.cache_clear()
+
+
+def test_a_pour_whose_physics_failed_is_caught(monkeypatch):
+    """A MuJoCo warning during the pour (here: a NaN velocity given to one rock, which MuJoCo
+    answers with mjWARN_BADQVEL and a reset of the state) makes the pile untrusted."""
+    import omegaturn.sim.rockpile as rp
+    real = rp.pour_model
+
+    def poisoned(*a):
+        m, d, ids = real(*a)
+        d.qvel[0] = np.nan
+        return m, d, ids
+    monkeypatch.setattr(rp, "pour_model", poisoned)
+    pile = _pour_cached.__wrapped__(SMALL, Robot().body_length_m, 5)
+    assert "MuJoCo warning mjWARN_BADQVEL by t = 0.1 s of pouring" in pile.failure

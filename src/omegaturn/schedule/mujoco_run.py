@@ -131,13 +131,13 @@ class MujocoScheduleSession:
         bodies = np.array([self.m.body(b).id for b in names.modules])
         settle = scene.layout.settle_s if self.sim.settle_s is None else self.sim.settle_s
         n_settle = int(round(settle / self.sim.timestep_s))
-        if n_settle:
+        if n_settle and not scene.layout.failure:
             self.mujoco.mj_step(self.m, self.d, n_settle)
         self.monitor = StabilityMonitor(self.m, self.d, bodies, body_length_m=robot.body_length_m,
-                                        escape_bl=self.sim.escape_bl, cycles=1000)
+                                        escape_bl=self.sim.escape_bl, cycles=1000, failure=scene.layout.failure)
         self.k = 0  # control ticks done
         self.backbone = [self.d.site_xpos[self.bb].copy()]
-        self.stable = True
+        self.stable = self.monitor.check(0.0)
 
     def advance(self, schedule, s_end):
         """Command ``schedule`` from the current time up to schedule phase ``s_end``.

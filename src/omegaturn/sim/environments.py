@@ -109,6 +109,9 @@ class Layout:
         Height of the module centres at the start (m).
     settle_s : float
         Time the robot rests before the gait starts (s).
+    failure : str
+        Empty, or why the scene is not the one described and a trial in it gives no number (a rock
+        pile whose pour failed or did not come to rest): the trial is then ``"unstable"``.
     """
 
     obstacles: tuple[Obstacle, ...]
@@ -116,6 +119,7 @@ class Layout:
     start_heading: float
     start_z: float
     settle_s: float = 0.5
+    failure: str = ""
 
     @property
     def obstacle_names(self) -> tuple[str, ...]:

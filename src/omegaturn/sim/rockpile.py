@@ -42,6 +42,10 @@ __all__ = ["RockPile", "SettledPile", "pour_pile", "pour_model", "prepare_piles"
 #: Pouring: physics step (s), longest pour (s), rest thresholds (m/s, rad/s).
 POUR_DT_S, POUR_MAX_S = 0.005, 8.0
 REST_SPEED, REST_SPIN = 0.01, 0.1
+#: Most rocks (bed and poured) a pile may have. The default pile has 202 and pours in about 1.5 s;
+#: the pour's cost grows faster than the count (390 rocks of 5 layers took 83 s), and 0.01 BL
+#: rocks over the default disc would be about 100,000 (MuJoCo could not allocate them).
+MAX_ROCKS = 2000
 #: Bed rocks' grid spacing in mean diameters (they may intersect: only the surface they form counts).
 BED_SPACING = 0.8
 _HULL_POINTS = 20
@@ -63,6 +67,10 @@ class SettledPile:
         Simulated duration of the pour (s).
     max_speed, max_spin : float
         The largest rock speed (m/s) and spin (rad/s) when the pour stopped.
+    failure : str
+        Empty for a pile that came to rest; otherwise why it cannot be trusted (one line): the
+        pour's physics failed (a MuJoCo warning, a non-finite state) or a rock still moved after
+        ``POUR_MAX_S`` of pouring. A trial on such a pile is ``"unstable"`` and gives no number.
     """
 
     verts: tuple
@@ -72,6 +80,7 @@ class SettledPile:
     pour_s: float
     max_speed: float
     max_spin: float
+    failure: str = ""
 
     def world_vertices(self, k: int) -> np.ndarray:
         """Rock ``k``'s hull vertices in the world frame (V, 3).
@@ -119,12 +128,20 @@ def _drop_positions(rng, radii, extent, z0):
     return out
 
 
+def rock_counts(rock_diameter_bl: float, extent_bl: float, layers: float) -> tuple[int, int]:
+    """(bed, poured) rock counts of a pile: the bed's about that of a hexagonal grid of spacing
+    ``BED_SPACING`` diameters over the disc of radius extent + one diameter (the lattice may differ
+    by a few rocks), the poured ones enough to cover the disc ``layers`` times. Dimensionless."""
+    bed = math.pi * (extent_bl + rock_diameter_bl) ** 2 / (math.sqrt(3) / 2 * (BED_SPACING * rock_diameter_bl) ** 2)
+    return int(round(bed)), int(round(layers * (extent_bl / (rock_diameter_bl / 2)) ** 2))
+
+
 def _pile_design(env, rng, D, extent):
     """Bed rocks (fixed, half buried on a jittered hexagonal grid of spacing BED_SPACING D) and poured rocks
     (enough to cover the disc ``layers`` times): vertices, poses, bed flags."""
     bed_xy = hex_lattice(BED_SPACING * D, extent + D)
     bed_xy = bed_xy + rng.uniform(-0.2, 0.2, bed_xy.shape) * BED_SPACING * D
-    n_pour = int(round(env.layers * (extent / (D / 2)) ** 2))
+    n_pour = rock_counts(D, extent, env.layers)[1]
     sizes = D * (1 + env.size_spread * rng.uniform(-1, 1, len(bed_xy) + n_pour))
     verts = [_rock_vertices(rng, s, env) for s in sizes]
     quat = np.zeros((len(verts), 4))
@@ -137,7 +154,8 @@ def _pile_design(env, rng, D, extent):
     bed_top = max(v[:, 2].max() for v in verts[:len(bed_xy)])
     pos = np.zeros((len(verts), 3))
     pos[:len(bed_xy), :2] = bed_xy
-    pos[len(bed_xy):] = _drop_positions(rng, radii, extent, bed_top + radii.max())
+    if n_pour:  # none poured (layers 0, or rocks wider than the disc): the bed is the pile
+        pos[len(bed_xy):] = _drop_positions(rng, radii, extent, bed_top + radii.max())
     bed = np.arange(len(verts)) < len(bed_xy)
     return verts, pos, quat, bed
 
@@ -240,24 +258,47 @@ def pour_model(env: "RockPile", verts, pos, quat, bed):
 
 @lru_cache(maxsize=64)  # a study reuses each seed's pile for every gait
 def _pour_cached(env, body_length_m, seed):
+    from .stability import captured_mujoco_warnings
     mujoco = mujoco_module()
     rng = np.random.default_rng(seed)
     D = env.rock_diameter_bl * body_length_m
     verts, pos, quat, bed = _pile_design(env, rng, D, env.extent_bl * body_length_m)
     m, d, ids = pour_model(env, verts, pos, quat, bed)
     chunk = int(round(0.1 / POUR_DT_S))
-    t = 0.0
-    while True:
-        mujoco.mj_step(m, d, chunk)
-        t += chunk * POUR_DT_S
-        v = d.qvel.reshape(-1, 6)
-        speed, spin = float(np.abs(v[:, :3]).max()), float(np.abs(v[:, 3:]).max())
-        if (t > 1.0 and speed < REST_SPEED and spin < REST_SPIN) or t >= POUR_MAX_S:
-            break
+    t, speed, spin, failure = 0.0, 0.0, 0.0, ""
+    with captured_mujoco_warnings() as texts:
+        while len(ids):  # nothing poured: nothing to settle
+            mujoco.mj_step(m, d, chunk)
+            t += chunk * POUR_DT_S
+            failure = _pour_failure(d, t, texts)
+            if failure:
+                break
+            v = d.qvel.reshape(-1, 6)
+            speed, spin = float(np.abs(v[:, :3]).max()), float(np.abs(v[:, 3:]).max())
+            if t > 1.0 and speed < REST_SPEED and spin < REST_SPIN:
+                break
+            if t >= POUR_MAX_S:
+                failure = (f"a rock still moved after {t:.1f} s of pouring ({speed:.3g} m/s, {spin:.3g} rad/s; "
+                           f"at rest is under {REST_SPEED:g} m/s and {REST_SPIN:g} rad/s)")
+                break
     pos, quat = pos.copy(), quat.copy()
-    pos[~bed], quat[~bed] = d.xpos[ids], d.xquat[ids]
+    if not failure:
+        pos[~bed], quat[~bed] = d.xpos[ids], d.xquat[ids]
+    if failure:
+        failure = f"the rock pile of seed {seed} cannot be trusted: {failure}"
     return SettledPile(verts=tuple(verts), pos=pos, quat=quat, bed=bed, pour_s=t, max_speed=speed,
-                       max_spin=spin)
+                       max_spin=spin, failure=failure)
+
+
+def _pour_failure(d, t: float, texts) -> str:
+    """Why the pour's state cannot be trusted (a MuJoCo warning, NaN or inf), or ""."""
+    if d.warning.number.any():
+        import mujoco
+        names = [mujoco.mjtWarning(i).name for i in np.flatnonzero(d.warning.number)]
+        return f"MuJoCo warning {', '.join(names)} by t = {t:.1f} s of pouring" + (f" ({texts[0]})" if texts else "")
+    if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+        return f"non-finite state (NaN or inf) by t = {t:.1f} s of pouring"
+    return ""
 
 
 @register_environment("rockpile")
@@ -326,6 +367,11 @@ class RockPile(Environment):
         real("rock_friction", 0.0, 2.0)
         real("rock_density_kg_m3", 0.0, 20000.0, lo_open=True)
         real("settle_s", 0.0, 60.0)
+        n_bed, n_pour = rock_counts(self.rock_diameter_bl, self.extent_bl, self.layers)
+        if n_bed + n_pour > MAX_ROCKS:
+            raise InputError(f"rock pile: rock_diameter_bl {self.rock_diameter_bl:g} over extent_bl {self.extent_bl:g} "
+                             f"with layers {self.layers:g} makes about {n_bed + n_pour} rocks, more than {MAX_ROCKS} "
+                             f"(the default pile: 202); larger rocks, a smaller extent_bl or fewer layers")
         if not isinstance(self.free_rocks, bool):
             raise InputError(f"free_rocks: expected true or false, got {show(self.free_rocks)}")
         if self.pile_seed is not None:
@@ -365,7 +411,7 @@ class RockPile(Environment):
             xy, h = np.array(self.start[:2]), float(self.start[2])
         z = _highest_under(pile, xy, 0.6 * bl) + model.module_height_m / 2 + 0.01
         return Layout(obstacles=tuple(obstacles), start_xy=(float(xy[0]), float(xy[1])), start_heading=h,
-                      start_z=z, settle_s=self.settle_s)
+                      start_z=z, settle_s=self.settle_s, failure=pile.failure)
 
 
 def _add_rocks(spec, pile: SettledPile, env: RockPile, model) -> list[Obstacle]:

@@ -6,7 +6,9 @@ A trial gets one ``status``:
   singular inertia, a full contact or constraint buffer, NaN/inf/huge values in qpos, qvel, qacc
   or ctrl; after a bad state MuJoCo silently resets the model to its rest pose, so every later
   number would be wrong), a NaN or inf appeared in qpos or qvel, or a module left the scene (see
-  ``SimSettings.escape_bl``). The run stops there and publishes no turning number.
+  ``SimSettings.escape_bl``), or the scene was not the one described (a rock pile whose pour
+  failed or did not come to rest: ``Layout.failure``). The run stops there and publishes no
+  turning number.
 * ``"wrong_way"``: the mean turn per cycle goes against the expected direction by more than
   ``SimSettings.stuck_deg``.
 * ``"stuck"``: some cycle turned by less than ``stuck_deg`` (the definition of
@@ -62,9 +64,12 @@ class StabilityMonitor:
     body_ids : (B,) int ids of the robot's bodies.
     body_length_m : float
     escape_bl, cycles : see :class:`omegaturn.sim.SimSettings`.
+    failure : str
+        Why the scene cannot be trusted (``Layout.failure``), or "".
     """
 
-    def __init__(self, model, data, body_ids, *, body_length_m: float, escape_bl: float, cycles: int):
+    def __init__(self, model, data, body_ids, *, body_length_m: float, escape_bl: float, cycles: int,
+                 failure: str = ""):
         import mujoco
         self._mujoco = mujoco
         self.data = data
@@ -73,6 +78,8 @@ class StabilityMonitor:
         #: Limits on |x - x0|, |y - y0| (around the start centre) and |z| (m).
         self.limits = np.array([horizontal_m, horizontal_m, escape_bl * body_length_m])
         self.reference = np.array([*data.xpos[self.body_ids, :2].mean(axis=0), 0.0])
+        #: Why the scene itself cannot be trusted ("" if it can): every check fails with it.
+        self.failure = failure
         self.message = ""
         #: MuJoCo's own warning texts, when collected (:func:`captured_mujoco_warnings`).
         self.texts: list[str] = []
@@ -91,6 +98,9 @@ class StabilityMonitor:
             Time of the current control tick (s), for the message.
         """
         d = self.data
+        if self.failure:
+            self.message = self.failure
+            return False
         if d.warning.number.any():
             self.message = f"MuJoCo warning {', '.join(self.warnings())} by t = {t:.2f} s"
             if self.texts:

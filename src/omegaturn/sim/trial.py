@@ -316,7 +316,7 @@ def _simulate_ticks(scene, ctrl, pr: Probes, monitor: StabilityMonitor, sim: Sim
     d.ctrl[pr.yaw_act] = scene.theta0
     d.ctrl[pr.pitch_act] = _pitch_commands(nominal, 0.0, n_pitch, names.pitch_links)
     n_settle = int(round(settle / sim.timestep_s))
-    if n_settle:
+    if n_settle and not monitor.failure:
         mujoco.mj_step(m, d, n_settle)
     stable = monitor.check(0.0)  # after settling
     rate, sub = sim.control_rate_hz, sim.substeps
@@ -436,7 +436,7 @@ def run_trial(gait: Gait, robot: Robot | None = None, environment: Environment =
                                 settings=control, baseline=baseline)
     pr = Probes.of(scene)
     monitor = StabilityMonitor(scene.model, scene.data, pr.body_ids, body_length_m=robot.body_length_m,
-                               escape_bl=sim.escape_bl, cycles=sim.cycles)
+                               escape_bl=sim.escape_bl, cycles=sim.cycles, failure=scene.layout.failure)
     with captured_mujoco_warnings() as monitor.texts:
         rec, wall, stable = _simulate_ticks(scene, ctrl, pr, monitor, sim, robot)
     t = np.arange(len(rec["qpos"])) / sim.control_rate_hz
