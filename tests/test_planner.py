@@ -12,7 +12,7 @@ from omegaturn.cli import main
 from omegaturn.planning import PlanNotFoundError, Scene, build_primitives, plan_path
 from omegaturn.gaits import Serpenoid
 from omegaturn.planning.execute import first_step, goal_reached, no_progress, run_closed_loop
-from omegaturn.quasistatic import se2_compose, se2_inverse
+from omegaturn.quasistatic import SolverSettings, se2_compose, se2_inverse
 from omegaturn.robot import Robot
 from omegaturn.schedule import Schedule, load_schedule, simulate_schedule
 
@@ -165,11 +165,13 @@ def test_pegboard_04_plan_clears_the_pegs(narrow_args, capsys):
     end = se2_compose(np.array(start), res.final_pose())
     # reaches the goal within the 0.25 BL tolerance in the simulation of the whole schedule
     assert math.hypot(end[0] / L - 1.6, end[1] / L - Y_CH) <= 0.25
-    # every simulated instant (64 steps per cycle, twice the planner's samples) keeps half a link
-    # width from the pegs, less 3 mm for the motion between the planner's samples
+    # every simulated instant keeps half a link width from the pegs, at the planner's 64 steps per
+    # cycle and at 256 (1.015 and 1.017 cm gaps); the plan's gap is a lower bound of both, within
+    # the 1.25 mm half sweep step (0.89 cm)
     scene = Scene.pegboard(ROBOT, 0.4, extent_bl=4.0)
-    assert _dist_links_to_pegs(res, start, scene) >= ROBOT.link_width_m / 2 - 0.003
-    assert plan["min_peg_clearance_m"] >= ROBOT.link_width_m / 2 - 1e-9
+    fine = simulate_schedule(sched, ROBOT, None, SolverSettings(n_steps=256))
+    gaps = [_dist_links_to_pegs(r, start, scene) - ROBOT.link_width_m / 2 for r in (res, fine)]
+    assert 0 <= plan["min_peg_gap_m"] <= min(gaps) <= plan["min_peg_gap_m"] + 0.0015, (gaps, plan["min_peg_gap_m"])
     capsys.readouterr()
 
 
@@ -323,3 +325,29 @@ def test_cli_plan_with_an_unstable_mujoco_run_prints_no_errors_and_exits_3(tmp_p
     cap = capsys.readouterr()
     assert rc == 3 and out.exists() and "position_error_bl" not in cap.out
     assert cap.err.startswith("omegaturn: not converged: the MuJoCo open-loop run became unstable (qacc NaN)")
+
+
+def test_the_swept_links_cover_the_motion_between_simulated_steps(prims):
+    """The planner's clearance test holds at every instant, not only at its samples: the links of
+    a primitive are drawn at sub-steps so close that no point of a link moves more than the sweep
+    step between two, and every point of the body's motion, simulated independently at 8 times
+    the time resolution (512 steps per cycle), lies within half that step of a segment (plus 1 mm
+    for the finer simulation's own drift over 3-4 cycles). At 32 samples per cycle a link's end
+    moved up to 13 cm between two samples, and a plan passed pegs a link crossed (the review's
+    board of 0.8 BL: a 4.6 mm overlap reported as clear)."""
+    from scipy.spatial import cKDTree
+
+    from omegaturn.planning.primitives import swept_links
+    step = 0.05 * ROBOT.link_width_m
+    for prim in prims:
+        full = prim.start
+        assert np.allclose(prim.pads, ROBOT.link_width_m / 2 + step / 2)
+        fine = simulate_schedule(Schedule(full.segments), ROBOT, None, SolverSettings(n_steps=512, refine=False))
+        i0 = 0 if prim.first is None else full.segments[0].cycles * fine.steps_per_cycle
+        frame = (fine.com[i0, 0], fine.com[i0, 1], fine.heading[i0])
+        pts, _ = swept_links(fine.link_centre[i0:], fine.link_angle[i0:], ROBOT, frame, 1.0)  # every fine step
+        q = np.concatenate([pts[:, 0], pts[:, 1], pts.mean(axis=1)])  # both ends and the middle of each link
+        # the same points of the primitive's segments (a fine end point lies within half a step of
+        # the same end of the nearer of the two sub-steps around it)
+        d = cKDTree(np.concatenate([prim.links[:, 0], prim.links[:, 1], prim.links.mean(axis=1)])).query(q)[0]
+        assert d.max() <= step / 2 + 0.001, (prim.name, d.max())

@@ -214,3 +214,19 @@ def test_an_unconverged_schedule_gives_no_pose():
         _quasistatic(g, Robot(n_joints=8), bad)
     good = simulate_schedule(Schedule((Segment(g, 1),)), Robot(n_joints=8), None, SolverSettings(n_steps=16))
     assert good.converged and np.isfinite(good.final_pose()).all()
+
+
+def test_swept_area_draws_each_link_with_its_own_length_and_width():
+    """A still, straight body covers exactly the sum of its link rectangles (they meet end to end):
+    paper-16's 7 cm end links and 14 cm middle links, not 17 links of the mean length (-14 %
+    before), within 1 % (the raster's cells are a 200th of the body length)."""
+    from omegaturn.robots import get_robot
+    from omegaturn.schedule import swept_area
+    robot = get_robot("paper-16")
+    L = robot.lengths
+    x = np.concatenate([[0.0], np.cumsum(L)])[:-1] + L / 2  # centres along x, end to end
+    centre = np.stack([x, np.zeros_like(x)], -1)[None].repeat(3, axis=0)
+    area = swept_area(centre, np.zeros((3, robot.n_links)), robot)
+    exact = float(np.sum(robot.lengths * robot.widths))
+    assert abs(area / exact - 1) < 0.01, (area, exact)
+    assert not np.allclose(robot.lengths, robot.link_length_m)  # the test means something

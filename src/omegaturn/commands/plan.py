@@ -189,7 +189,7 @@ def run(args) -> int:
     if args.animate is not None:
         from ..planning.plots import animate_plan
         animate_plan(plan, res, scene, robot, args.animate)
-    clear = (f"min peg clearance {plan.min_clearance_m * 100:.1f} cm" if math.isfinite(plan.min_clearance_m)
+    clear = (f"min peg gap {plan.min_clearance_m * 100:.2f} cm" if math.isfinite(plan.min_clearance_m)
              else "no pegs")
     print(f"plan: {len(plan.primitives)} primitives, {plan.cycles:g} cycles, {plan.expansions} poses expanded "
           f"in {plan.time_s:.3f} s; {clear}")

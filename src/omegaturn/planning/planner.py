@@ -14,9 +14,11 @@ forward gait at phase 0; :mod:`.primitives`): a turn primitive is ``[turn by ang
 run after a forward cycle, a forward primitive ``forward x c``. The quasi-static
 motion of a segment depends only on its joint trajectory, so a primitive displaces the body by the
 same SE(2) step wherever it is run, and the plan's predicted end pose equals the simulation of
-the whole concatenated schedule (tested). Clearance: the body's links over each primitive
-(sampled ``samples_per_cycle`` times per cycle, as line segments of the link length) keep at least
-half the link width plus ``margin_m`` from every peg.
+the whole concatenated schedule (tested). Clearance: the body's links over each primitive keep at
+least half their width plus ``margin_m`` from every peg, at every instant: each link is a line
+segment at sub-steps of the simulated motion close enough that none of its points moves more than
+the primitive's ``sweep_step_m`` between two, and half that step is required on top
+(:func:`.primitives.swept_links`; 32 samples per cycle missed pegs that a link's end passed over).
 """
 
 from __future__ import annotations
@@ -110,7 +112,7 @@ def _clear(pose, prim, scene, tree, need):
     The few pegs near the primitive are moved into its frame (not its thousand link segments)."""
     if len(scene.radii) == 0:
         return True
-    near = tree.query_ball_point(pose[:2], prim.reach_m + float(scene.radii.max()) + need)
+    near = tree.query_ball_point(pose[:2], prim.reach_m + float(scene.radii.max()) + need + prim.pad_max)
     if not near:
         return True
     c, s = math.cos(pose[2]), math.sin(pose[2])
@@ -118,7 +120,7 @@ def _clear(pose, prim, scene, tree, need):
     local = np.stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]], -1)
     from ._clearance_kernel import links_clear
     return bool(links_clear(np.ascontiguousarray(local[:, 0]), np.ascontiguousarray(local[:, 1]),
-                            scene.radii[near], prim.ends[0], prim.ends[1], float(need)))
+                            scene.radii[near], prim.ends[0], prim.ends[1], prim.pads, float(need)))
 
 
 @dataclass(frozen=True)
@@ -140,7 +142,8 @@ class PlanResult:
     goal : tuple
         (x, y, heading) of the goal (m, m, rad; heading None: any).
     min_clearance_m : float
-        Smallest distance from a link's centreline to a peg surface along the plan (m; inf without pegs).
+        Smallest gap between a link's side and a peg's surface along the plan (m; inf without pegs),
+        at least: the segments' distance less each link's half width and half the sweep step.
     """
 
     primitives: tuple
@@ -160,7 +163,7 @@ class PlanResult:
                 "poses": [{"x_bl": float(x / L), "y_bl": float(y / L), "heading_deg": math.degrees(h)}
                           for x, y, h in self.poses],
                 "expansions": self.expansions, "time_s": self.time_s,
-                "min_peg_clearance_m": self.min_clearance_m,
+                "min_peg_gap_m": self.min_clearance_m,
                 "search": "A* on a state lattice of motion primitives (Pivtoraiko & Kelly 2005; hybrid-A* "
                           "closed set, Dolgov et al. 2008; weighted as in ARA*, Likhachev et al. 2003)"}
 
@@ -212,7 +215,7 @@ def plan_path(start, goal, primitives, scene: Scene, robot: Robot, *, goal_tol_m
     t0, L = time.perf_counter(), robot.body_length_m
     goal_tol_m, heading_tol, res, weight, pad = _search_settings(L, goal_tol_m, heading_tol, resolution_m,
                                                                  weight, workspace_pad_m)
-    need = robot.link_width_m / 2 + margin_m
+    need = margin_m  # on top of each segment's own pad (half its link's width and half the sweep step)
     tree = cKDTree(scene.centres) if len(scene.radii) else None
     prims = list(primitives)
     first = [p.start for p in prims] if from_rest else prims
@@ -279,7 +282,7 @@ def _heading_bin(prims, heading_bin):
 
 def _check_start(start, prim, robot, scene, tree, need):
     """The start shape's own footprint must be clear (every primitive's first sample is it)."""
-    shape0 = Primitive("start", (), (0.0, 0.0, 0.0), 0.0, prim.links[: robot.n_links])
+    shape0 = Primitive("start", (), (0.0, 0.0, 0.0), 0.0, prim.links[: robot.n_links], pads=prim.pads[: robot.n_links])
     if not _clear(start, shape0, scene, tree, need):
         raise InputError("start: the body overlaps a peg at the start pose; move the start")
 
@@ -329,6 +332,6 @@ def _plan_clearance(poses, prims, scene):
         if not near:
             continue
         w = _world_links(pose, p.links)
-        d = _seg_dist(scene.centres[near], w[:, 0], w[:, 1]) - scene.radii[near][:, None]
+        d = _seg_dist(scene.centres[near], w[:, 0], w[:, 1]) - scene.radii[near][:, None] - p.pads
         out = min(out, float(d.min()))
     return out

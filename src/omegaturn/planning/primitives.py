@@ -27,7 +27,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .._validate import InputError
+from .._validate import InputError, check_real
 from ..gaits import Serpenoid, TwoWave
 from ..gaits.base import Gait
 from ..media import ForceLaw
@@ -100,10 +100,10 @@ def channel_forward_gait(robot: Robot, width_m: float, medium: ForceLaw | None =
             res = simulate_schedule(Schedule((Segment(g, 2),)), robot, medium, solver)
             d = res.final_pose() / 2
             ang = math.atan2(d[1], d[0])
-            u = robot.link_length_m / 2 * np.stack([np.cos(res.link_angle), np.sin(res.link_angle)], -1)
+            u = (robot.lengths / 2)[:, None] * np.stack([np.cos(res.link_angle), np.sin(res.link_angle)], -1)
             pts = np.concatenate([res.link_centre - u, res.link_centre + u]).reshape(-1, 2)
             perp = -math.sin(ang) * pts[:, 0] + math.cos(ang) * pts[:, 1]
-            band = float(perp.max() - perp.min()) + robot.link_width_m
+            band = float(perp.max() - perp.min()) + float(robot.widths.max())  # each link's own length
             speed = math.hypot(d[0], d[1])
             if band <= width_m and (best is None or speed > best[1]):
                 best = (g, speed, {"k": k, "A_deg": a_deg, "band_m": band, "speed_bl_per_cycle":
@@ -131,12 +131,18 @@ class Primitive:
     cycles : float
         Cost: the piece's length (cycles).
     links : ndarray, shape (S, 2, 2)
-        Both end points of every link at every sample, in the start frame (m).
+        Both end points of the link segments that cover the body's motion, in the start frame (m):
+        first every link at the start (the start shape), then each link at sub-steps of the
+        simulated motion close enough that no point of it moves more than ``sweep_step_m``
+        between two (:func:`swept_links`).
     turn_deg : float
         Requested turn (deg; 0 for a forward primitive).
     first : Primitive or None
         The form run from rest at the start of a plan (leading forward cycle included); None when
         it is the same.
+    pads : ndarray, shape (S,)
+        The clearance each segment needs beyond the planner's margin (m): half its link's width
+        plus half ``sweep_step_m`` (every point of the swept body is within that of a segment).
     """
 
     name: str
@@ -146,6 +152,7 @@ class Primitive:
     links: np.ndarray = field(repr=False, compare=False)
     turn_deg: float = 0.0
     first: "Primitive | None" = field(default=None, repr=False, compare=False)
+    pads: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     @property
     def ends(self):
@@ -166,6 +173,11 @@ class Primitive:
         return r
 
     @property
+    def pad_max(self) -> float:
+        """The largest of :attr:`pads` (m)."""
+        return float(self.pads.max())
+
+    @property
     def start(self) -> "Primitive":
         """The form to run from rest (``first`` or itself)."""
         return self if self.first is None else self.first
@@ -178,10 +190,38 @@ class Primitive:
         dx, dy, dth = self.delta
         return Primitive(self.name.replace("+", "#").replace("-", "+").replace("#", "-"), segs, (dx, -dy, -dth),
                          self.cycles, links, -self.turn_deg,
-                         None if self.first is None else self.first.mirrored())
+                         None if self.first is None else self.first.mirrored(), self.pads)
 
 
-def _primitive(name, segments, robot, medium, solver, samples_per_cycle, turn_deg=0.0, window=False):
+def swept_links(link_centre, link_angle, robot: Robot, frame, step_m: float):
+    """Link segments covering the motion of every link (simulated steps ``link_centre`` (K+1, L, 2)
+    and ``link_angle`` (K+1, L), m and rad) in ``frame`` (x, y, heading of the frame, m, m, rad):
+    the start shape, then each link's pose interpolated (centre and angle linearly) within each
+    step at so many sub-steps that none of its points moves more than ``step_m`` between two (a
+    point of a link at distance r <= h from its centre moves at most |dc| + h |da| over a step).
+    Any point the links pass over is then within ``step_m / 2`` of a segment. Returns
+    ``(segments (S, 2, 2), link index (S,))``."""
+    inv = se2_inverse(np.asarray(frame, dtype=float))
+    c, s = math.cos(inv[2]), math.sin(inv[2])
+    cen = link_centre @ np.array([[c, -s], [s, c]]).T + inv[:2]
+    ang = np.unwrap(link_angle, axis=0) + inv[2]
+    h = robot.lengths / 2
+    dc, da = np.diff(cen, axis=0), np.diff(ang, axis=0)
+    n = np.maximum(1, np.ceil((np.linalg.norm(dc, axis=-1) + h * np.abs(da)) / step_m)).astype(int).ravel()
+    first = np.repeat(np.arange(n.size), n)  # (step, link) of each sub-sample, then its fraction
+    f = (np.arange(first.size) - np.repeat(np.cumsum(n) - n, n)) / n[first]
+    L = robot.n_links
+    k, li = first // L, first % L
+    cc = cen[k, li] + f[:, None] * dc[k, li]
+    aa = ang[k, li] + f * da[k, li]
+    lk = np.concatenate([np.arange(L), li, np.arange(L)])  # the start shape first, the end shape last
+    cc = np.concatenate([cen[0], cc, cen[-1]])
+    aa = np.concatenate([ang[0], aa, ang[-1]])
+    u = h[lk, None] * np.stack([np.cos(aa), np.sin(aa)], -1)
+    return np.stack([cc - u, cc + u], -2), lk
+
+
+def _primitive(name, segments, robot, medium, solver, sweep_step_m, turn_deg=0.0, window=False):
     """Simulate ``segments``; with ``window`` the primitive is what follows the first segment (one
     forward cycle), and its full form is kept as ``first``."""
     sched = Schedule(tuple(segments))
@@ -189,30 +229,23 @@ def _primitive(name, segments, robot, medium, solver, samples_per_cycle, turn_de
     if not res.converged:
         from ..quasistatic import NotConvergedError
         raise NotConvergedError(f"primitive {name}: {res.message}")
-    K = len(res.s) - 1
-    n = max(2, int(math.ceil(sched.total_cycles * samples_per_cycle)))
-    idx = np.unique(np.linspace(0, K, n + 1).round().astype(int))
-    h = robot.link_length_m / 2
 
-    def links(ix, frame):
-        inv = se2_inverse(frame)
-        c, s = math.cos(inv[2]), math.sin(inv[2])
-        R = np.array([[c, -s], [s, c]])
-        cen = res.link_centre[ix] @ R.T + inv[:2]
-        a = res.link_angle[ix] + inv[2]
-        u = h * np.stack([np.cos(a), np.sin(a)], -1)
-        return np.stack([cen - u, cen + u], -2).reshape(-1, 2, 2)
+    def links(i0, frame):
+        seg, lk = swept_links(res.link_centre[i0:], res.link_angle[i0:], robot, frame, sweep_step_m)
+        return seg, robot.widths[lk] / 2 + sweep_step_m / 2
 
+    seg, pads = links(0, np.zeros(3))
     full = Primitive(name, tuple(segments), tuple(float(v) for v in res.final_pose()), sched.total_cycles,
-                     links(idx, np.zeros(3)), turn_deg)
+                     seg, turn_deg, pads=pads)
     if not window:
         return full
     i0 = segments[0].cycles * res.steps_per_cycle  # the step grid meets every cycle boundary
     frame = np.array([res.com[i0, 0], res.com[i0, 1], res.heading[i0]])
     delta = se2_compose(se2_inverse(frame), res.final_pose())
     segs = tuple(segments[1:])
+    seg, pads = links(i0, frame)
     return Primitive(name, segs, tuple(float(v) for v in delta), Schedule(segs).total_cycles,
-                     links(np.union1d(idx[idx >= i0], [i0]), frame), turn_deg, first=full)
+                     seg, turn_deg, first=full, pads=pads)
 
 
 def steered_turn(angle: float, forward: Serpenoid, robot: Robot, medium: ForceLaw | None = None,
@@ -263,7 +296,7 @@ def steered_turn(angle: float, forward: Serpenoid, robot: Robot, medium: ForceLa
 def build_primitives(robot: Robot, medium: ForceLaw | None = None, solver: SolverSettings | None = None, *,
                      turn_gait: Gait | None = None, forward_gait: Gait | None = None,
                      angles_deg=(45.0, 90.0, 135.0, 180.0), forward_cycles=(1, 4),
-                     samples_per_cycle: int = 32, blend: float = 0.25, steered: bool = False,
+                     sweep_step_m: float | None = None, blend: float = 0.25, steered: bool = False,
                      cache=None, warn=None) -> list[Primitive]:
     """Forward primitives (``forward_cycles`` cycles of ``forward_gait``) and turn primitives for
     +-each angle (180 once), exact to 0.01 deg over the simulated schedule.
@@ -284,8 +317,10 @@ def build_primitives(robot: Robot, medium: ForceLaw | None = None, solver: Solve
         Turn angles (deg); each is built in both directions, 180 once.
     forward_cycles : sequence of int
         Cycle counts of the forward primitives.
-    samples_per_cycle : int
-        Link samples per cycle kept in ``Primitive.links``.
+    sweep_step_m : float or None
+        Largest motion of any point of a link between two of the segments that stand for the swept
+        body (m; :func:`swept_links`); the planner adds half of it to the clearance it requires.
+        Default: a twentieth of the narrowest link's width (2.5 mm on the default robot).
     blend : float
         Transition length (cycles).
     steered : bool
@@ -302,18 +337,20 @@ def build_primitives(robot: Robot, medium: ForceLaw | None = None, solver: Solve
     medium = Coulomb() if medium is None else medium
     turn_gait = TwoWave.example() if turn_gait is None else turn_gait
     forward_gait = default_forward_gait(robot) if forward_gait is None else forward_gait
+    step = 0.05 * float(robot.widths.min()) if sweep_step_m is None else \
+        check_real("sweep_step_m", sweep_step_m, 0.0, 1.0, lo_open=True)
     if turn_gait.n_joints != robot.n_joints or forward_gait.n_joints != robot.n_joints:
         raise InputError(f"joints: the gaits must have the robot's {robot.n_joints} joints (give --gait and --forward)")
     args = dict(turn_gait=turn_gait, forward_gait=forward_gait, angles_deg=tuple(angles_deg),
-                forward_cycles=tuple(forward_cycles), samples_per_cycle=samples_per_cycle, blend=blend,
+                forward_cycles=tuple(forward_cycles), sweep_step_m=step, blend=blend,
                 steered=steered)
     cache = as_cache(cache)
     if cache is None:
         return _build(robot, medium, solver, **args)
     job = {"robot": robot.to_dict(), "medium": medium.describe(), "turn": turn_gait.to_file_dict(),
            "forward": forward_gait.to_file_dict(), "angles_deg": [float(a) for a in angles_deg],
-           "forward_cycles": [int(c) for c in forward_cycles], "samples_per_cycle": int(samples_per_cycle),
-           "blend": float(blend), "steered": bool(steered), "layout": "window/2",
+           "forward_cycles": [int(c) for c in forward_cycles], "sweep_step_m": step,
+           "blend": float(blend), "steered": bool(steered), "layout": "window/3",
            "solver": solver}  # every field (refine, max_steps, ...): each can change a primitive
     kind = "omegaturn.planning.primitives"
     key = cache.key(kind, job)
@@ -325,10 +362,10 @@ def build_primitives(robot: Robot, medium: ForceLaw | None = None, solver: Solve
     return prims
 
 
-def _build(robot, medium, solver, *, turn_gait, forward_gait, angles_deg, forward_cycles, samples_per_cycle,
+def _build(robot, medium, solver, *, turn_gait, forward_gait, angles_deg, forward_cycles, sweep_step_m,
            blend, steered):
     prims = [_primitive(f"forward x{c}", [Segment(forward_gait, int(c), label="forward")], robot, medium, solver,
-                        samples_per_cycle) for c in forward_cycles]
+                        sweep_step_m) for c in forward_cycles]
     fwd = Segment(forward_gait, 1, blend=blend, label="forward")
     for a in angles_deg:
         for sgn in ((1, -1) if abs(a) < 180 else (1,)):
@@ -341,7 +378,7 @@ def _build(robot, medium, solver, *, turn_gait, forward_gait, angles_deg, forwar
                                          after=(fwd,)).schedule.segments
             except ValueError:  # this gait cannot make this angle (e.g. its transitions alone turn more)
                 continue
-            prims.append(_primitive(f"turn {sgn * a:+g}", segs, robot, medium, solver, samples_per_cycle,
+            prims.append(_primitive(f"turn {sgn * a:+g}", segs, robot, medium, solver, sweep_step_m,
                                     turn_deg=sgn * a, window=True))
     return prims
 
@@ -349,7 +386,7 @@ def _build(robot, medium, solver, *, turn_gait, forward_gait, angles_deg, forwar
 def _to_dict(p: Primitive) -> dict:
     from ..schedule import schedule_to_dict
     return {"name": p.name, "schedule": schedule_to_dict(Schedule(p.segments)), "delta": list(p.delta),
-            "cycles": p.cycles, "links": p.links.tolist(), "turn_deg": p.turn_deg,
+            "cycles": p.cycles, "links": p.links.tolist(), "pads": p.pads.tolist(), "turn_deg": p.turn_deg,
             "first": None if p.first is None else _to_dict(p.first)}
 
 
@@ -358,4 +395,4 @@ def _from_dict(d) -> Primitive:
     sched, _ = schedule_from_dict(d["schedule"])
     return Primitive(d["name"], sched.segments, tuple(d["delta"]), float(d["cycles"]),
                      np.asarray(d["links"], dtype=float), float(d["turn_deg"]),
-                     None if d.get("first") is None else _from_dict(d["first"]))
+                     None if d.get("first") is None else _from_dict(d["first"]), np.asarray(d["pads"], dtype=float))

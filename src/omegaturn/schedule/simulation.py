@@ -261,14 +261,21 @@ def swept_area(link_centre, link_angle, robot: Robot, *, cell_m: float | None = 
     link_angle : array_like, shape (K, N+1)
         Link orientations (rad).
     robot : Robot
-        Gives the link length and width (m).
+        Gives each link's length and width (m).
     cell_m : float or None
         Grid cell side (m); default body length / 200.
     """
     c = np.asarray(link_centre, dtype=float).reshape(-1, 2)
     a = np.asarray(link_angle, dtype=float).reshape(-1)
+    n_links = robot.n_links
+    if c.shape[0] % n_links or a.shape != c.shape[:1]:
+        raise InputError(f"link_centre: expected (K, {n_links}, 2) and link_angle (K, {n_links}), the robot's "
+                         f"links, got {np.shape(link_centre)} and {np.shape(link_angle)}")
+    # each link its own length and width (the mean link drew paper-16's 7 cm end links 12.4 cm long)
+    hls = np.tile(robot.lengths / 2, c.shape[0] // n_links)
+    hws = np.tile(robot.widths / 2, c.shape[0] // n_links)
     cell = robot.body_length_m / 200 if cell_m is None else float(cell_m)
-    r = math.hypot(robot.link_length_m, robot.link_width_m) / 2
+    r = float(np.hypot(hls, hws).max())
     lo, hi = c.min(0) - r, c.max(0) + r
     nx, ny = (np.ceil((hi - lo) / cell).astype(int) + 1)
     if nx * ny > 4_000_000:
@@ -276,8 +283,7 @@ def swept_area(link_centre, link_angle, robot: Robot, *, cell_m: float | None = 
     xs = lo[0] + cell * (np.arange(nx) + 0.5)
     ys = lo[1] + cell * (np.arange(ny) + 0.5)
     covered = np.zeros((ny, nx), dtype=bool)
-    hl, hw = robot.link_length_m / 2, robot.link_width_m / 2
-    for (cx, cy), ang in zip(c, a):
+    for (cx, cy), ang, hl, hw in zip(c, a, hls, hws):
         ix = slice(max(0, int((cx - r - lo[0]) / cell)), min(nx, int((cx + r - lo[0]) / cell) + 2))
         iy = slice(max(0, int((cy - r - lo[1]) / cell)), min(ny, int((cy + r - lo[1]) / cell) + 2))
         X, Y = np.meshgrid(xs[ix] - cx, ys[iy] - cy)
