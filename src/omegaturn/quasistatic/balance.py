@@ -37,7 +37,7 @@ from ._nonconvex import newton_general, warm_start
 from .elements import BodyElements
 from .residual import (element_velocities, force_sum, problem_scales, relative_residual, solve3,
                        viscous_start, wrench, wrench_jacobian)
-from .scaling import power_of_two_inverse, scale_loads
+from .scaling import length_factor, scale_loads
 from .settings import GRAVITY, SolverSettings, stage_schedule
 
 __all__ = ["BodyVelocity", "solve_body_velocity", "minimize_dissipation", "solver_argument"]
@@ -316,7 +316,7 @@ def solve_body_velocity(el: BodyElements, law: ForceLaw, solver: SolverSettings 
         from .._validate import InputError
         raise InputError("backend: 'compiled' needs numba, which is not installed")
     # Dimensionless problem (exact power-of-two rescaling, see .scaling).
-    fl = power_of_two_inverse(np.max(np.abs(el.p))) if el.p.size else 1.0
+    fl = length_factor(np.max(np.abs(el.p))) if el.p.size else 1.0
     scaled = BodyElements(el.p * fl, el.u * fl, el.t, scale_loads(el.w, law), el.frame_angle,
                           el.frame_origin, el.mean_angle)
     x0 = None if xi0 is None else rescale_twist(np.asarray(xi0, dtype=float), fl)

@@ -59,7 +59,7 @@ import numpy as np
 
 from ..robot import Robot
 from .balance import ISOTROPIC_COULOMB, have_numba
-from .scaling import power_of_two_inverse
+from .scaling import length_factor, power_of_two_inverse
 from .settings import GRAVITY, SolverSettings
 
 __all__ = ["rotation_gradient", "rotation_and_gradient_later", "has_exact_gradient", "COMPLEX_STEP",
@@ -160,7 +160,7 @@ class SolvedCycles:
         from . import _coulomb_links
         from .simulation import POLISH_FAST_PATH  # the same as rotation_per_cycle's
         self.theta, self.dtheta, self.solver = theta, dtheta, solver
-        fl = power_of_two_inverse(robot.body_length_m)  # the kernel's dimensionless problem
+        fl = length_factor(robot.body_length_m)  # the kernel's dimensionless problem
         fw = power_of_two_inverse(robot.masses.sum() * GRAVITY)
         self.L = robot.link_length_m * fl
         self.masses = robot.masses * fw
@@ -414,7 +414,7 @@ def _in_solver_units(items, sh, P: int, step: float, medium):
     from .scaling import scale_loads
     pk = np.stack([c.el.p[k] for c, k, _, _ in items])  # (K, T, E, 2)
     K, T, E = pk.shape[:3]
-    fl = np.array([power_of_two_inverse(np.max(np.abs(q))) if q.size else 1.0 for q in pk])
+    fl = np.array([length_factor(np.max(np.abs(q))) if q.size else 1.0 for q in pk])
     xi = np.stack([c.bv.xi[k] for c, k, _, _ in items])  # (K, T, 3)
     xs = np.array(xi, dtype=float)
     xs[..., :2] *= fl[:, None, None]

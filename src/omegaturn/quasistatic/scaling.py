@@ -10,7 +10,7 @@ enters only at the edges (issue 10: with ``link_mass_kg = 1e-300`` the residual 
 both underflowed and a wrong rotation was reported as converged).
 
 The factors are powers of two, so the rescaling is exact in floating point, and they are 1 for
-scales within ``2^-32 .. 2^32``: a problem of ordinary scale is solved bit for bit as before
+loads within ``2^-32 .. 2^32`` and lengths within ``2^-10 .. 2^10`` m: a problem of ordinary scale is solved bit for bit as before
 (``tests/test_golden.py``), and any other as its order-one twin, up to the rounding of the inputs
 themselves (``tests/test_scale_free.py``).
 """
@@ -28,20 +28,26 @@ __all__ = ["power_of_two_inverse", "scale_loads", "length_factor", "law_force_sc
 #: bit as before (the 3x3 solves' diagonal guards are not homogeneous in the length, so even an
 #: exact rescaling of the lengths moves the last digit).
 RANGE = 2.0 ** 32
+#: Lengths are left alone only inside [1 / LENGTH_RANGE, LENGTH_RANGE] m: the solvers' guards (a
+#: floor on the 3x3 solves' diagonals, in squared lengths) are not homogeneous in the length, and
+#: with every link 1e-7 to 1e-10 m long (left alone by RANGE) no time step converged.
+LENGTH_RANGE = 2.0 ** 10
 
 
-def power_of_two_inverse(x: float) -> float:
+def power_of_two_inverse(x: float, limit: float = RANGE) -> float:
     """The power of two ``2^-e`` with ``x = m 2^e``, ``m`` in [0.5, 1).
 
     Parameters
     ----------
     x : float
         A scale (its sign is ignored).
+    limit : float
+        Scales inside ``[1 / limit, limit]`` are left alone.
 
     Returns
     -------
     float
-        ``2^-e``; 1 when ``x`` lies in ``[1 / RANGE, RANGE]`` or is 0, inf or nan.
+        ``2^-e``; 1 when ``x`` lies in ``[1 / limit, limit]`` or is 0, inf or nan.
 
     Examples
     --------
@@ -50,7 +56,7 @@ def power_of_two_inverse(x: float) -> float:
     (True, 1.0)
     """
     x = float(abs(x))
-    if not (math.isfinite(x) and x > 0) or 1.0 / RANGE <= x <= RANGE:
+    if not (math.isfinite(x) and x > 0) or 1.0 / limit <= x <= limit:
         return 1.0
     return math.ldexp(1.0, -math.frexp(x)[1])
 
@@ -102,7 +108,8 @@ def scale_loads(w, law=None):
 
 
 def length_factor(length) -> float:
-    """Power-of-two factor making ``length`` of order one.
+    """Power-of-two factor making ``length`` of order one (1 inside ``[1 / LENGTH_RANGE,
+    LENGTH_RANGE]`` m: every robot from a millimetre to a kilometre is solved as given).
 
     Parameters
     ----------
@@ -114,4 +121,4 @@ def length_factor(length) -> float:
     float
         A power of two.
     """
-    return power_of_two_inverse(length)
+    return power_of_two_inverse(length, LENGTH_RANGE)

@@ -23,7 +23,7 @@ from ..robot import Robot, chain_kinematics, joint_limit_margin, mean_frame, sel
 from .balance import (CYCLE_BACKENDS, BodyVelocity, cycle_links, have_numba, rescale_twist,
                       solve_body_velocity, solver_argument)
 from .elements import body_elements
-from .scaling import power_of_two_inverse
+from .scaling import length_factor, power_of_two_inverse
 from .se2 import compose_steps, se2_compose, se2_exp_steps, se2_inverse
 from .settings import GRAVITY, NotConvergedError, SolverSettings
 
@@ -105,7 +105,7 @@ def cycle_twists(theta_mid, dtheta_mid, robot: Robot, law: ForceLaw, solver: Sol
     path = _joint_angle_kernel(law, solver)
     if path is not None:
         # Dimensionless problem: body length and total weight of order one (see .scaling).
-        fl = power_of_two_inverse(robot.body_length_m)
+        fl = length_factor(robot.body_length_m)
         fw = power_of_two_inverse(robot.masses.sum() * GRAVITY)
         xi, res = path(theta_mid, dtheta_mid, robot, solver, support_mid, fl, fw, polish)
         return BodyVelocity.checked(rescale_twist(xi, 1.0 / fl), res, solver.tol), None
@@ -475,5 +475,5 @@ def simulate(gait: Gait, robot: Robot | None = None, medium: ForceLaw | None = N
                             clearance=clearance, converged=bool(bv.converged.all()),
                             message=_message(bv, solver, resolved, turn),
                             rotation_rad_per_cycle=float(heading[T] - heading[0]),
-                            displacement_m_per_cycle=float(np.linalg.norm(com[T] - com[0])),
+                            displacement_m_per_cycle=float(np.hypot(*(com[T] - com[0]))),  # no underflow of tiny squares
                             resolved=resolved, max_step_turn_rad=turn)
