@@ -135,6 +135,25 @@ def test_cli_atlas_then_turn_from_it(tmp_path, capsys):
     capsys.readouterr()
     assert main(["atlas", "--kinds", "spiral", "-o", str(tmp_path / "b.json")]) == 2
     assert "kinds" in capsys.readouterr().err
+    # a damaged atlas is one line, exit 2, naming what is wrong (curves as a list was an
+    # AttributeError traceback; NaN or string values, decreasing scales, short lists ran)
+    good = json.loads(out.read_text())
+    damage = {"curves": ("curves", [1, 2]), "curve": ("curves", {"omega": 5}), "robot": ("robot", "x"),
+              "medium": ("medium", "coulomb")}
+    for k in ("rotation_deg_per_cycle", "scales"):
+        damage[k + "-nan"] = (k, [float("nan")] * 4)
+    damage["scales-down"] = ("scales", [1.0, 2 / 3, 1 / 3, 0.0])
+    damage["short"] = ("swept_area_bl2", [0.1])
+    damage["kind"] = ("kind", "geometric")
+    damage["monotone"] = ("monotone", "yes")
+    for name, (key, value) in damage.items():
+        d = json.loads(json.dumps(good))
+        (d if key in d else d["curves"]["omega"])[key] = value
+        bad = tmp_path / f"bad-{name}.json"
+        bad.write_text(json.dumps(d))
+        assert main(["turn", "--angle", "30", "--atlas", str(bad), "-o", str(tmp_path / "t2.json")]) == 2, name
+        err = capsys.readouterr().err
+        assert err.startswith("omegaturn: error: atlas file: ") and err.count("\n") == 1, (name, err)
 
 
 BIG_OFFSET = Offset(n_joints=8, k=1.5, A=math.radians(60), kappa=math.radians(30))  # +53.9 deg, 0.187 BL^2

@@ -23,7 +23,7 @@ from typing import Callable
 
 import numpy as np
 
-from .._validate import InputError, check_real
+from .._validate import InputError, check_real, show
 from ..media import Coulomb, ForceLaw
 from ..quasistatic import SolverSettings
 from ..robot import Robot
@@ -76,6 +76,28 @@ class AtlasCurve:
     optimizer: dict
     mujoco: dict | None = None
 
+    def __post_init__(self):
+        where = f"atlas file: curves.{show(self.kind, 20)}"
+        if not isinstance(self.kind, str) or not isinstance(self.gait_file, dict):
+            raise InputError(f"{where}: expected a kind name and a gait_file object")
+        arrays = {}
+        for name in ("scales", "rotation_deg_per_cycle", "displacement_bl_per_cycle", "swept_area_bl2",
+                     "min_clearance_m"):
+            v = getattr(self, name)
+            if (not isinstance(v, (tuple, list)) or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                            for x in v) or not np.isfinite(np.asarray(v, float)).all()):
+                raise InputError(f"{where}.{name}: expected a list of finite numbers")
+            arrays[name] = tuple(float(x) for x in v)
+            object.__setattr__(self, name, arrays[name])
+        sc = np.asarray(arrays["scales"])
+        if len(sc) < 2 or (np.diff(sc) <= 0).any() or sc[0] < 0 or sc[-1] > 1:
+            raise InputError(f"{where}.scales: expected at least 2 increasing scales in [0, 1]")
+        if any(len(v) != len(sc) for v in arrays.values()):
+            raise InputError(f"{where}: every list must have one value per scale ({len(sc)})")
+        if not isinstance(self.monotone, bool) or not isinstance(self.optimizer, dict) \
+                or not (self.mujoco is None or isinstance(self.mujoco, dict)):
+            raise InputError(f"{where}: monotone must be true or false, optimizer an object, mujoco an object or null")
+
     @property
     def calibration(self):
         """The MuJoCo calibration (:class:`~omegaturn.schedule.calibration.TurnCalibration`) or None."""
@@ -127,6 +149,14 @@ class TurningAtlas:
     def from_dict(cls, d) -> "TurningAtlas":
         if not isinstance(d, dict) or d.get("format") != "omegaturn-atlas/1":
             raise InputError("atlas file: expected format 'omegaturn-atlas/1' (written by omegaturn atlas)")
+        for key, kind in (("robot", dict), ("medium", dict), ("knob", str), ("curves", dict)):
+            if not isinstance(d.get(key), kind):
+                raise InputError(f"atlas file: {key}: expected {'an object' if kind is dict else 'a string'}"
+                                 f" (written by omegaturn atlas)")
+        if not all(isinstance(c, dict) for c in d["curves"].values()):
+            raise InputError("atlas file: curves: expected an object of curve objects")
+        if any(c.get("kind") != k for k, c in d["curves"].items()):
+            raise InputError("atlas file: curves: each curve's kind must be its key (written by omegaturn atlas)")
         try:
             return cls(robot=d["robot"], medium=d["medium"], knob=d["knob"],
                        curves={k: AtlasCurve.from_dict(c) for k, c in d["curves"].items()})
