@@ -345,3 +345,39 @@ def test_compiled_tick_records_equal_the_numpy_ones():
         assert not state_ok(*views) and not mon.check(0.0)
         undo()
         assert state_ok(*views)
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["--frames", "fr.txt"], "--frames: 'fr.txt' must end with .png"),
+    (["--animate", "an.txt"], "--animate: 'an.txt' must end with .gif or .mp4"),
+    (["-o", "out.png"], "--output: 'out.png' must end with .json or .npz"),
+    (["--amplitudes", "amp"], "--amplitudes: 'amp' must end with .png"),
+    (["--mjcf", "s.json"], "--mjcf: 's.json' must end with .xml"),
+    (["--trials", "0"], "argument --trials: 0 is out of range; allowed range [1, 100000]"),
+])
+def test_mujoco_outputs_and_trials_are_checked_before_any_physics(tmp_path, examples_dir, capsys, argv, msg, monkeypatch):
+    """An output named for another format failed after the trials (`--frames fr.txt`: a ValueError
+    traceback) or wrote the wrong format under that name (`-o out.png` wrote JSON); `--trials 0`
+    on a schedule file was an IndexError traceback."""
+    from omegaturn.cli import main
+    monkeypatch.chdir(tmp_path)
+    try:
+        rc = main(["mujoco", str(examples_dir / "serpenoid.json"), *argv])
+    except SystemExit as e:  # argparse's own errors exit from the parser
+        rc = e.code
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and msg in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_mujoco_on_a_schedule_checks_the_robot_flag(tmp_path, examples_dir, capsys):
+    """`--robot` with a schedule file was ignored (the schedule's own robot ran)."""
+    from omegaturn.cli import main
+    sched = tmp_path / "turn.json"
+    assert main(["turn", "--angle", "45", "--gait", str(examples_dir / "omega_turn.json"), "-o", str(sched)]) == 0
+    capsys.readouterr()
+    six = tmp_path / "six.json"
+    six.write_text('{"joints": 6}')
+    rc = main(["mujoco", str(sched), "--cycles", "1", "--robot", str(six)])
+    err = capsys.readouterr().err
+    assert rc == 2 and err == f"omegaturn: error: --robot: {six} has 6 yaw joints, the gait has 8\n", err

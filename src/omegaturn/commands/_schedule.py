@@ -23,6 +23,8 @@ def mujoco_schedule_command(args, env, sim, model) -> int:
         raise InputError(f"{('--' + given[0]) if given else '--compliant'}: not available for schedule files yet "
                          "(open-loop trials with --json or the summary line)")
     sched, robot = load_schedule(args.gait)
+    from ._common import robot_spec_from_args
+    robot = robot_spec_from_args(args, robot)  # --robot, checked against the schedule's joints (was ignored)
     qs = simulate_schedule(sched, robot)
     if not qs.converged:
         raise NotConvergedError(qs.message)

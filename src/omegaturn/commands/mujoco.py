@@ -9,7 +9,7 @@ import contextlib
 import json
 import sys
 
-from ._common import add_scheduler_arg, add_seed_arg, scheduler_from_args
+from ._common import FIGURE_SUFFIXES, add_scheduler_arg, add_seed_arg, int_arg, output_path, scheduler_from_args
 
 
 def _floats(name, n=None):
@@ -140,7 +140,7 @@ def register(sub):
     p.add_argument("--peg-diameter-m", type=float, default=None, help="peg diameter (m; default 0.025)")
     p.add_argument("--rock-diameter-bl", type=float, default=None, help="mean rock diameter (body lengths; default 0.3)")
     p.add_argument("--cycles", type=int, default=3, help="gait cycles per trial (default 3)")
-    p.add_argument("--trials", type=int, default=1, help="seeded trials (default 1)")
+    p.add_argument("--trials", type=int_arg("--trials", 1, 100000), default=1, help="seeded trials, 1 to 100000 (default 1)")
     add_seed_arg(p, help="seed of the trials' start poses and rocks")
     p.add_argument("--compliant", action="store_true", help="compliant omega turn: admittance control, eq. (6)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
@@ -172,6 +172,10 @@ def environment_from_args(args):
 #: The figure and file outputs of ``mujoco`` (flag dest, option name).
 OUTPUTS = (("output", "output"), ("mjcf", "mjcf"), ("frames", "frames"), ("amplitudes", "amplitudes"),
            ("animate", "animate"), ("video", "video"))
+#: What each output may be named (checked before any physics: `--frames fr.txt` failed after the
+#: trials, and `-o out.png` wrote JSON under a picture's name).
+OUTPUT_SUFFIXES = {"output": (".json", ".npz"), "mjcf": (".xml",), "frames": FIGURE_SUFFIXES,
+                   "amplitudes": FIGURE_SUFFIXES, "animate": (".gif", ".mp4"), "video": (".gif", ".mp4")}
 
 
 def _write_outputs(args, ts, gait, robot, env, model):
@@ -225,7 +229,6 @@ def _notes(ts, sim):
 
 
 def run(args) -> int:
-    from .._fsio import check_output_file
     from ..io import load_gait
     from ..sim.stability import UnstableSimulationError
     _require_sim()
@@ -233,7 +236,8 @@ def run(args) -> int:
 
     for dest, name in OUTPUTS:  # every output path is checked before any physics runs
         if getattr(args, dest):
-            check_output_file(getattr(args, dest), name=name)
+            output_path(getattr(args, dest), flag="--" + name if len(name) > 1 else "-" + name,
+                        suffixes=OUTPUT_SUFFIXES[dest])
     workers = check_workers(args)
     from ..schedule import is_schedule_file
     if is_schedule_file(args.gait):  # issue 13: open-loop trials of a schedule (commands._schedule)
