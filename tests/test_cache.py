@@ -8,6 +8,7 @@ import hashlib
 import json
 import shutil
 import sys
+import warnings
 from dataclasses import asdict
 
 import pytest
@@ -322,3 +323,24 @@ def test_mujoco_agreement_entries_are_checked_against_the_quasistatic_model(tmp_
     warned.clear()
     assert ma.mujoco_agreement(quick=True, workers=1, cache=tmp_path, warn=warned.append).rows == first.rows
     assert len(warned) == 3
+
+
+def test_engine_commands_say_a_damaged_trial_entry_in_one_warning_line(tmp_path, capsys):
+    """compliance-map (and compliance-study, atlas --mujoco-seeds) passed no warn= to the job runner:
+    a damaged trial entry was recomputed with a two-line Python CacheWarning, not the one
+    ``omegaturn: warning:`` line of the other commands."""
+    pytest.importorskip("mujoco")
+    from omegaturn.cli import main
+    argv = ["compliance-map", "-o", str(tmp_path / "m"), "--quick", "--maps", "friction", "--trials", "1",
+            "--peg-friction", "0.2", "--no-progress", "--no-figures", "--workers", "1"]
+    assert main(argv) == 0
+    first = json.loads((tmp_path / "m" / "compliance_map.json").read_text())["maps"]
+    entry = sorted((tmp_path / "m" / "cache").glob("*.json"))[0]
+    entry.write_text("garbage")
+    capsys.readouterr()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a Python warning would fail here
+        assert main(argv) == 0
+    err = capsys.readouterr().err
+    assert err == f"omegaturn: warning: cache entry '{entry.name}' not valid JSON: recomputed\n", err
+    assert json.loads((tmp_path / "m" / "compliance_map.json").read_text())["maps"] == first

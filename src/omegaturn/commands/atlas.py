@@ -70,7 +70,7 @@ def run(args) -> int:
         if args.mujoco_seeds:
             from ..planning import calibrate_atlas
             atlas = calibrate_atlas(atlas, seeds=args.mujoco_seeds, cycles=args.mujoco_cycles,
-                                    cache=cache)
+                                    cache=cache, warn=warn_line)
     atlas.save(args.output)
     if args.figure is not None:
         from ..planning.plots import plot_atlas

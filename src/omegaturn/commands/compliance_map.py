@@ -9,7 +9,7 @@ ORDER = 42
 import json
 
 from ._common import (add_robot_file_arg, add_scheduler_arg, add_seed_arg, names_arg, robot_spec_from_args,
-                      scheduler_from_args)
+                      scheduler_from_args, warn_line)
 from .mujoco import _floats, _require_sim, check_workers, progress_bar
 
 RESULT = "compliance_map.json"
@@ -96,7 +96,8 @@ def run(args) -> int:
     robot = robot_spec_from_args(args)
     with progress_bar("compliance map", enabled=not args.no_progress) as bar, scheduler_from_args(args) as scheduler:
         res = compliance_map(maps=args.maps, grid=grid, quick=args.quick, seed=args.seed, workers=workers,
-                             progress=bar or False, cache=out / "cache", scheduler=scheduler, robot=robot)
+                             progress=bar or False, cache=out / "cache", scheduler=scheduler, robot=robot,
+                             warn=warn_line)
     folder.write_text(RESULT, json.dumps(res.to_dict(), indent=1))
     if not args.no_figures:
         from ..sim.plots import save_figure

@@ -8,7 +8,8 @@ ORDER = 41
 import argparse
 import json
 
-from ._common import add_robot_file_arg, add_scheduler_arg, add_seed_arg, robot_spec_from_args, scheduler_from_args
+from ._common import (add_robot_file_arg, add_scheduler_arg, add_seed_arg, robot_spec_from_args, scheduler_from_args,
+                      warn_line)
 
 from .mujoco import (_floats, _require_sim, add_control_args, add_sim_args, check_workers, control_from_args,
                      model_from_args, progress_bar, sim_from_args)
@@ -98,7 +99,7 @@ def run(args) -> int:
         res = compliance_study(spacings_bl=args.spacings, trials=args.trials, cycles=args.cycles, seed=args.seed,
                                workers=workers, quick=args.quick, progress=bar or False,
                                cache_dir=out / "cache", rock_trials=args.rock_trials, control=control,
-                               settings=sim, model=model, scheduler=scheduler, robot=robot)
+                               settings=sim, model=model, scheduler=scheduler, robot=robot, warn=warn_line)
     folder.write_text(RESULT, json.dumps(res.to_dict(), indent=1))
     if not args.no_figures:
         _figures(args, res, folder, sim, model, control, robot)

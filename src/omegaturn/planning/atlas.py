@@ -303,7 +303,7 @@ def build_atlas(robot: Robot, medium: ForceLaw | None = None, *, k_f: float = 1.
 
 
 def calibrate_atlas(atlas: TurningAtlas, *, seeds: int = 3, cycles: int = 3, cache=None, workers=None,
-                    progress: Callable | None = None) -> TurningAtlas:
+                    progress: Callable | None = None, warn: Callable | None = None) -> TurningAtlas:
     """The atlas with each curve's turning per cycle also measured in MuJoCo (flat ground, seeded
     trials; :func:`omegaturn.schedule.calibration.calibrate_turning_mujoco`) on its scales.
 
@@ -319,6 +319,8 @@ def calibrate_atlas(atlas: TurningAtlas, *, seeds: int = 3, cycles: int = 3, cac
         Processes for the trials (default all cores).
     progress : callable ``(done, total, note)``, optional
         Told after each curve.
+    warn : callable, optional
+        ``warn(line)`` about a cache entry that was there but unusable (recomputed).
 
     Returns
     -------
@@ -342,7 +344,7 @@ def calibrate_atlas(atlas: TurningAtlas, *, seeds: int = 3, cycles: int = 3, cac
         gait = c.gait()
         cal = calibrate_turning_mujoco(gait, robot_from_dict(atlas.robot, gait.n_joints), c.scales, seeds=seeds,
                                        cycles=cycles, medium=medium, cache=cache,
-                                       workers=workers)
+                                       workers=workers, warn=warn)
         curves[kind] = replace(c, mujoco=cal.to_dict())
     if progress is not None:
         progress(len(atlas.curves), len(atlas.curves), "done")

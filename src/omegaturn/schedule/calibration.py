@@ -136,7 +136,7 @@ def _trial(job) -> dict:
 
 def calibrate_turning_mujoco(gait: Gait, robot: Robot, scales, *, seeds: int = 3, cycles: int = 3,
                              medium=None, solver=None, cache=None, workers: int | None = None,
-                             progress=None) -> TurnCalibration:
+                             progress=None, warn=None) -> TurnCalibration:
     """Measure MuJoCo's turning per cycle of ``gait`` at each amplitude scale (flat ground, default
     scene and 10 s period) over ``seeds`` seeded trials of ``cycles`` cycles each, against the
     quasi-static model.
@@ -157,6 +157,8 @@ def calibrate_turning_mujoco(gait: Gait, robot: Robot, scales, *, seeds: int = 3
         Of the quasi-static reference (default Coulomb, ``SolverSettings()``).
     cache : Cache or folder, optional
         Where finished trials are kept (:func:`omegaturn._jobs.run_jobs`).
+    warn : callable, optional
+        ``warn(line)`` about a cache entry that was there but unusable (recomputed).
     workers : int or None
         Processes for the trials (default all cores).
     progress : callable ``(done, total, note)``, optional
@@ -177,7 +179,7 @@ def calibrate_turning_mujoco(gait: Gait, robot: Robot, scales, *, seeds: int = 3
     sim = SimSettings()
     base = {"gait": gait.to_file_dict(), "robot": robot.to_dict(), "cycles": cycles, "period_s": sim.period_s}
     jobs = [dict(base, scale=float(a), seed=s) for a in scales for s in range(seeds)]
-    out = run_jobs(_trial, jobs, workers=workers, cache=cache, progress=progress)
+    out = run_jobs(_trial, jobs, workers=workers, cache=cache, progress=progress, warn=warn)
     bad = [(j["scale"], j["seed"], o["message"]) for j, o in zip(jobs, out) if not o["stable"]]
     if bad:  # the physics, not the input: exit 3 as any answer that could not be computed
         from ..sim.stability import UnstableSimulationError
