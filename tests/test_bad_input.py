@@ -483,3 +483,16 @@ def test_list_and_folder_flags_are_checked_before_any_work(tmp_path, capsys, mon
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and needle in err, err
     assert list(tmp_path.iterdir()) == [] or [p.name for p in tmp_path.iterdir()] == ["out"]
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["peg-map", "--spacings", "nan"], "--spacings"), (["peg-map", "--trials", "3"], "--trials"),
+    (["peg-map", "--cycles", "1"], "--cycles"), (["compliance-study", "--spacings-bl", "0.01"], "--spacings-bl"),
+    (["compliance-study", "--trials", "2"], "--trials"), (["compliance-study", "--cycles", "1"], "--cycles")])
+def test_a_flag_quick_mode_would_replace_is_refused_with_quick(tmp_path, capsys, argv, flag):
+    """--quick sets the spacings, trials and cycles: a value given with it was silently replaced
+    (peg-map --quick --spacings nan ran 0.2, 0.4, 0.6 unchecked, exit 0)."""
+    rc = main([*argv, "--quick", "-o", str(tmp_path / "out"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err == f"omegaturn: error: {flag}: not with --quick (quick mode sets it; leave out --quick to choose it)\n"
+    assert not (tmp_path / "out").exists()

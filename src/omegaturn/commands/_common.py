@@ -88,6 +88,17 @@ def warn_line(line: str) -> None:
     sys.stderr.write(f"omegaturn: warning: {line}\n")
 
 
+def quick_overrides(args, defaults: dict) -> None:
+    """Fill the flags that ``--quick`` sets (``defaults``: dest -> (flag, full-mode default)): a
+    flag given with ``--quick`` is refused in one line, since quick mode would silently replace it
+    (``peg-map --quick --spacings nan`` ran quick mode's spacings, unchecked)."""
+    for dest, (flag, default) in defaults.items():
+        if getattr(args, dest) is None:
+            setattr(args, dest, default)
+        elif getattr(args, "quick", False):
+            raise InputError(f"{flag}: not with --quick (quick mode sets it; leave out --quick to choose it)")
+
+
 def names_arg(flag: str):
     """An argparse ``type`` reading comma-separated names, each given once, none empty (``a,,b``
     and ``a,a`` are refused: they meant a typo or the same work twice)."""

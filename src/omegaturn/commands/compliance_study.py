@@ -8,8 +8,8 @@ ORDER = 41
 import argparse
 import json
 
-from ._common import (add_robot_file_arg, add_scheduler_arg, add_seed_arg, robot_spec_from_args, scheduler_from_args,
-                      warn_line)
+from ._common import (add_robot_file_arg, add_scheduler_arg, add_seed_arg, quick_overrides, robot_spec_from_args,
+                      scheduler_from_args, warn_line)
 
 from .mujoco import (_floats, _require_sim, add_control_args, add_sim_args, check_workers, control_from_args,
                      model_from_args, progress_bar, sim_from_args)
@@ -27,12 +27,12 @@ def register(sub):
                                    "offset and geometric turns. Results, figures and a trial cache go to DIR.")
     p.add_argument("-o", "--output", metavar="DIR", help="output folder (results, figures, cache); required")
     p.add_argument("--out", dest="output", help=argparse.SUPPRESS)  # old spelling
-    p.add_argument("--spacings-bl", dest="spacings", type=_floats("--spacings-bl"), default=(0.2, 0.3, 0.4, 0.5, 0.6),
+    p.add_argument("--spacings-bl", dest="spacings", type=_floats("--spacings-bl"), default=None,
                    help="peg spacings in body lengths, comma-separated (default 0.2,0.3,0.4,0.5,0.6)")
     p.add_argument("--spacings", dest="spacings", type=_floats("--spacings-bl"), help=argparse.SUPPRESS)
-    p.add_argument("--trials", type=int, default=10, help="trials per spacing and mode (default 10)")
+    p.add_argument("--trials", type=int, default=None, help="trials per spacing and mode (default 10)")
     p.add_argument("--rock-trials", type=int, default=None, help="trials per gait on rock pile / hard ground (default 20; 4 with --quick)")
-    p.add_argument("--cycles", type=int, default=3, help="cycles per trial (default 3)")
+    p.add_argument("--cycles", type=int, default=None, help="cycles per trial (default 3)")
     add_seed_arg(p, help="seed of the trials' start poses and rocks")
     p.add_argument("--quick", action="store_true", help="3 spacings, 4 trials of 2 cycles")
     p.add_argument("--no-figures", action="store_true", help="skip the figures and the animation")
@@ -86,7 +86,8 @@ def _figures(args, res, folder, sim, model, control, robot=None):
 def run(args) -> int:
     _require_sim()
     from ..studies.compliance import compliance_study
-
+    quick_overrides(args, {"spacings": ("--spacings-bl", (0.2, 0.3, 0.4, 0.5, 0.6)), "trials": ("--trials", 10),
+                           "cycles": ("--cycles", 3)})
     robot = robot_spec_from_args(args)
     folder = _check_outputs(args)
     out = folder.path

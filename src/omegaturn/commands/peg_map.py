@@ -12,6 +12,7 @@ from ._common import (
     int_arg,
     names_arg,
     real_arg,
+    quick_overrides,
     robot_spec_from_args,
     scheduler_from_args,
 )
@@ -34,9 +35,9 @@ def register(sub):
                    help="gaits: omega, offset, geometric, frequency (default omega,offset,geometric)")
     p.add_argument("--spacings", type=_floats("spacings"), default=None, metavar="BL,BL",
                    help="peg spacings in body lengths (default 0.2 to 0.6 in steps of 0.05)")
-    p.add_argument("--trials", type=int_arg("--trials", 1, 1_000_000), default=200, metavar="INT",
+    p.add_argument("--trials", type=int_arg("--trials", 1, 1_000_000), default=None, metavar="INT",
                    help="seeded start poses per gait and spacing (default 200)")
-    p.add_argument("--cycles", type=int_arg("--cycles", 1, 1000), default=2, metavar="INT",
+    p.add_argument("--cycles", type=int_arg("--cycles", 1, 1000), default=None, metavar="INT",
                    help="gait cycles per trial (default 2)")
     p.add_argument("--period-s", type=real_arg("--period-s", 0.0, 1000.0, lo_open=True), default=10.0,
                    metavar="S", help="gait period in seconds (default 10)")
@@ -87,6 +88,8 @@ def run(args) -> int:
     from .mujoco import _require_sim
     _require_sim()
     from ..studies.peg_map import DEFAULT_GAITS, DEFAULT_SPACINGS_BL, peg_map
+    quick_overrides(args, {"spacings": ("--spacings", DEFAULT_SPACINGS_BL), "trials": ("--trials", 200),
+                           "cycles": ("--cycles", 2)})
     robot = robot_spec_from_args(args)
     folder = OutputFolder(args.output, name="output")
     folder.check(FILES)
@@ -95,7 +98,7 @@ def run(args) -> int:
     display = Display(quiet=args.no_progress)
     try:
         with scheduler_from_args(args) as scheduler:
-            res = peg_map(gaits=args.gaits or DEFAULT_GAITS, spacings_bl=args.spacings or DEFAULT_SPACINGS_BL,
+            res = peg_map(gaits=args.gaits or DEFAULT_GAITS, spacings_bl=args.spacings,
                           trials=args.trials, cycles=args.cycles, period_s=args.period_s, seed=args.seed,
                           quick=args.quick, workers=args.workers, cache=cache, scheduler=scheduler, robot=robot,
                           progress=lambda d, t, n: display.progress(d, t, "peg map"), warn=display.warn)
