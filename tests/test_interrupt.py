@@ -135,3 +135,52 @@ def test_the_command_line_handles_ctrl_c_before_it_imports_anything_heavy(tmp_pa
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
         assert proc.returncode == 130 and err == "omegaturn: interrupted\n", (proc.returncode, err)
+
+
+class _RaisesInDel:
+    """An object whose finalizer receives the Ctrl-C: Python drops an exception raised there, as in
+    a garbage-collector callback (Dask's GC diagnosis once swallowed a Ctrl-C: five lines of
+    "Exception ignored", then the run finished with exit 0)."""
+
+    def __del__(self):
+        signal.raise_signal(signal.SIGINT)  # delivered inside this finalizer
+
+
+def test_a_ctrl_c_dropped_in_a_finalizer_is_sent_again_and_reaches_the_command(capsys):
+    from omegaturn import _signals
+    with pytest.raises(KeyboardInterrupt):
+        with _signals.command_signals():
+            _RaisesInDel()  # dropped at once: its finalizer runs here
+            for _ in range(1000):  # ordinary code: the signal sent again raises here
+                time.sleep(0.001)
+            pytest.fail("the dropped Ctrl-C never reached ordinary code")
+    assert "Exception ignored" not in capsys.readouterr().err
+
+
+def test_main_says_an_interrupt_that_never_reached_it(monkeypatch, capsys):
+    """A Ctrl-C whose exception was dropped on the way (no re-raise possible: here the handler's
+    hook is bypassed) is not a success: one line and 130, not exit 0."""
+    import omegaturn.commands.gaits as gaits
+    from omegaturn import _signals
+    from omegaturn.cli import main
+
+    def finished_anyway(args):
+        _signals._raised.append(signal.SIGINT)  # the handler ran; its exception was lost
+        return 0
+    monkeypatch.setattr(gaits, "run", finished_anyway)
+    assert main(["gaits"]) == 130
+    assert capsys.readouterr().err == "omegaturn: interrupted\n"
+
+
+def test_ctrl_c_while_the_process_exits_is_its_one_line(tmp_path):
+    """After the command's work, a Ctrl-C (here from an exit handler) ends the process at once with
+    its one line and 130; it escaped into the interpreter's shutdown and killed the process by
+    SIGINT with no line (the review's window of 0.1-0.3 s after `wrote ...`)."""
+    code = ("import atexit, os, signal, sys, time; from omegaturn.cli import main; "
+            "atexit.register(lambda: (os.kill(os.getpid(), signal.SIGINT), time.sleep(5))); "
+            "sys.argv = ['omegaturn', 'gaits']; raise SystemExit(main())")
+    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    t0 = time.monotonic()
+    p = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 130 and p.stderr == "omegaturn: interrupted\n", (p.returncode, p.stderr)
+    assert time.monotonic() - t0 < 20 and "template" in p.stdout  # the command's own output came first

@@ -13,7 +13,7 @@ import contextlib
 import signal
 import threading
 
-__all__ = ["Terminated", "sigterm_as_interrupt", "how_stopped"]
+__all__ = ["Terminated", "sigterm_as_interrupt", "how_stopped", "command_signals", "swallowed", "exit_quietly_on_signal"]
 
 #: Exit codes as a shell reports the signals: 128 + SIGINT, 128 + SIGTERM.
 EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143
@@ -39,6 +39,81 @@ def sigterm_as_interrupt():
         yield
     finally:
         signal.signal(signal.SIGTERM, old)
+
+
+#: The signals the command line's handlers raised as exceptions, until one reaches its ``except``.
+_raised: list[int] = []
+
+
+@contextlib.contextmanager
+def command_signals():
+    """The command line's handlers for the block (main thread only): Ctrl-C raises
+    ``KeyboardInterrupt`` and SIGTERM :class:`Terminated`, as :func:`sigterm_as_interrupt`, and
+    each is recorded. Python drops an exception raised where it cannot propagate (a garbage
+    collector callback, a ``__del__``: Dask's GC diagnosis once swallowed a Ctrl-C, printed five
+    lines and let the run finish with exit 0); such a drop is caught by the unraisable hook, which
+    sends the signal again so that it lands in ordinary code, and :func:`swallowed` tells a caller
+    that an interrupt never reached it."""
+    import sys
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    _raised.clear()
+
+    def handler(signum, frame):
+        _raised.append(signum)
+        raise Terminated("SIGTERM") if signum == signal.SIGTERM else KeyboardInterrupt
+
+    def unraisable(u, previous=sys.unraisablehook):
+        if isinstance(u.exc_value, KeyboardInterrupt) and _raised:
+            # again, from a thread: its handler then runs in the main thread's ordinary code, after
+            # the callback that dropped it (raise_signal here would raise inside this hook)
+            import os
+            t = threading.Timer(0.01, os.kill, args=(os.getpid(), _raised[-1]))
+            t.daemon = True
+            t.start()
+            return
+        previous(u)
+
+    old = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    old_hook, sys.unraisablehook = sys.unraisablehook, unraisable
+    try:
+        yield
+    finally:
+        sys.unraisablehook = old_hook
+        for sig, h in old.items():
+            signal.signal(sig, h)
+
+
+def swallowed() -> tuple[str, int] | None:
+    """After a :func:`command_signals` block that ended without an interrupt: ``(word, code)`` of
+    a signal that arrived and whose exception was dropped on the way (None if none was)."""
+    if not _raised:
+        return None
+    return ("terminated (SIGTERM)", EXIT_TERMINATED) if _raised[-1] == signal.SIGTERM \
+        else ("interrupted", EXIT_INTERRUPTED)
+
+
+def exit_quietly_on_signal() -> None:
+    """For the rest of the process (the command's work is done, it is exiting): Ctrl-C or SIGTERM
+    ends it at once with its one line and exit code, instead of a KeyboardInterrupt escaping into
+    the interpreter's shutdown (which killed the process by SIGINT with no line)."""
+    import os
+    import sys
+
+    def handler(signum, frame):
+        word, code = ("terminated (SIGTERM)", EXIT_TERMINATED) if signum == signal.SIGTERM \
+            else ("interrupted", EXIT_INTERRUPTED)
+        try:
+            sys.stdout.flush()
+        except Exception:  # noqa: BLE001 - a closed pipe: nothing more to say there
+            pass
+        os.write(2, f"omegaturn: {word}\n".encode())
+        os._exit(code)
+
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, handler)
 
 
 def how_stopped() -> tuple[str, int]:

@@ -109,15 +109,22 @@ def main(argv=None) -> int:
     int
         The exit code: 0 done, 2 bad input, 3 not converged, 130 interrupted (143: SIGTERM).
     """
+    from . import _signals
     try:
-        from ._signals import sigterm_as_interrupt
-        with sigterm_as_interrupt():  # SIGTERM (kill, a batch scheduler's time limit) cleans up as Ctrl-C
-            return _main(argv)
+        with _signals.command_signals():  # SIGTERM (kill, a batch scheduler's time limit) cleans up as Ctrl-C
+            rc = _main(argv)
     except KeyboardInterrupt:
-        from ._signals import how_stopped
-        word, code = how_stopped()
+        word, code = _signals.how_stopped()
         sys.stderr.write(f"omegaturn: {word}\n")
         return code
+    # an interrupt that arrived and was dropped on the way (not one a command handled and said)
+    late = _signals.swallowed()
+    if late is not None and rc not in (_signals.EXIT_INTERRUPTED, _signals.EXIT_TERMINATED):
+        sys.stderr.write(f"omegaturn: {late[0]}\n")
+        return late[1]
+    if argv is None:  # the process's own command line: it exits next (not a caller's main([...]))
+        _signals.exit_quietly_on_signal()
+    return rc
 
 
 def _main(argv) -> int:

@@ -235,7 +235,7 @@ def connect(address: str, *, timeout_s: float = 5.0, check_code: bool = True,
     kind, arg = parse_address(address)
     timeout_s = check_real("timeout_s", timeout_s, 0.0, 600.0, lo_open=True)
     distributed = _import_distributed()
-    local = None
+    local, before = None, set()
     if kind == "local":
         from ._jobs import default_workers
         n = default_workers() if arg is None else arg
@@ -243,12 +243,16 @@ def connect(address: str, *, timeout_s: float = 5.0, check_code: bool = True,
         # Ctrl-C blocked while it starts: its event-loop thread, and so every worker process its
         # nannies start (then, or later to replace a lost one), inherit the mask. A terminal's
         # Ctrl-C goes to the whole process group; this process handles it (closing the cluster)
+        import multiprocessing
+        before = {p.pid for p in multiprocessing.active_children()}
         try:  # a Ctrl-C held back while it starts is delivered as the mask is lifted: inside the try
             with _same_numeric_environment(), ctrl_c_blocked(resource_tracker=True):
                 local = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                                  dashboard_address=":0", silence_logs=logging.CRITICAL, **kw)
             client = distributed.Client(local, set_as_default=False)
-        except BaseException:
+        except BaseException as e:
+            if isinstance(e, KeyboardInterrupt):  # end the workers first: a graceful close took 2.4-3.3 s
+                _terminate_children([p.pid for p in multiprocessing.active_children() if p.pid not in before])
             if local is not None:
                 local.close()
             raise
@@ -268,8 +272,12 @@ def connect(address: str, *, timeout_s: float = 5.0, check_code: bool = True,
             cluster.local_pids = tuple(sorted(client.run(os.getpid).values()))
         if check_code:
             _check_worker_code(client)
-    except BaseException:
-        cluster.close()
+    except BaseException as e:
+        fast = isinstance(e, KeyboardInterrupt)
+        if fast and local is not None and not cluster.local_pids:
+            import multiprocessing
+            cluster.local_pids = tuple(p.pid for p in multiprocessing.active_children() if p.pid not in before)
+        cluster.close(fast=fast)
         raise
     return cluster
 

@@ -32,6 +32,10 @@ def _require_sim():
     from .._validate import InputError
     try:
         import omegaturn.sim  # noqa: F401
+        from ..sim.model import mujoco_module
+        mujoco_module()  # imported here, with Ctrl-C held back meanwhile (its glfw probe starts a child)
+    except InputError:
+        raise
     except ImportError:
         raise InputError("mujoco: not installed; install the optional extra with "
                          "`pip install omegaturn[sim]` (or `pip install mujoco`)") from None

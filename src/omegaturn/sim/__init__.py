@@ -10,8 +10,10 @@ own renderer where headless OpenGL works). The compliant controller is :mod:`ome
 (plain numpy, usable on a real robot).
 """
 
-try:
-    import mujoco as _mujoco  # noqa: F401
+try:  # with Ctrl-C held back: the import starts a child process (glfw's version probe; .model)
+    from .._jobs import ctrl_c_blocked as _blocked
+    with _blocked():
+        import mujoco as _mujoco  # noqa: F401
 except ImportError as _e:  # pragma: no cover - only without the extra
     raise ImportError("omegaturn.sim needs MuJoCo: pip install omegaturn[sim] (or pip install mujoco)") from _e
 
