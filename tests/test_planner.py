@@ -172,6 +172,14 @@ def test_pegboard_04_plan_clears_the_pegs(narrow_args, capsys):
     fine = simulate_schedule(sched, ROBOT, None, SolverSettings(n_steps=256))
     gaps = [_dist_links_to_pegs(r, start, scene) - ROBOT.link_width_m / 2 for r in (res, fine)]
     assert 0 <= plan["min_peg_gap_m"] <= min(gaps) <= plan["min_peg_gap_m"] + 0.0015, (gaps, plan["min_peg_gap_m"])
+    # the plan says how much its end pose moves at twice the time resolution (the review: a 39-cycle
+    # plan's heading moved 0.43 deg and nothing said so): its numbers are that simulation's
+    f = plan["verified"]["fine"]
+    twice = simulate_schedule(sched, ROBOT, None, SolverSettings(n_steps=128, refine=False))
+    e2 = se2_compose(np.array(start), twice.final_pose())
+    assert f["steps_per_cycle"] == 128
+    assert f["end_pose"]["x_bl"] == pytest.approx(e2[0] / L, abs=1e-12)
+    assert f["heading_difference_deg"] == pytest.approx(math.degrees(e2[2] - end[2]), abs=1e-9)
     capsys.readouterr()
 
 

@@ -139,12 +139,13 @@ def test_cli_all_trials_unstable_exits_3_with_one_line(examples_dir, capsys):
     assert last.startswith("omegaturn: not converged:") and "unstable" in last
 
 
-@pytest.mark.parametrize("flag,name", [("-o", "output"), ("--save", "output"), ("--animate", "animate"),
-                                       ("--frames", "frames"), ("--mjcf", "mjcf"), ("--video", "video")])
-def test_cli_unusable_output_path_is_one_line_before_any_physics(tmp_path, examples_dir, capsys, flag, name):
+@pytest.mark.parametrize("flag,name,file", [("-o", "--output", "out.json"), ("--save", "--output", "out.json"),
+                                            ("--animate", "--animate", "out.gif"), ("--frames", "--frames", "out.png"),
+                                            ("--mjcf", "--mjcf", "out.xml"), ("--video", "--video", "out.gif")])
+def test_cli_unusable_output_path_is_one_line_before_any_physics(tmp_path, examples_dir, capsys, flag, name, file):
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    target = blocker / "out.gif"  # a path through a file
+    target = blocker / file  # a path through a file
     rc = main(["mujoco", str(examples_dir / "omega_turn.json"), "--cycles", "1", flag, str(target),
                "--timestep-s", "0.05", "--control-hz", "20"])  # would be exit 3 if it simulated
     assert rc == 2

@@ -127,6 +127,42 @@ def _primitives(args, robot, turn_gait, narrow, medium, solver):
                             cache=args.cache, warn=warn_line)
 
 
+def _verified(plan, sched, robot, medium, solver, res, end) -> dict:
+    """``plan.json``'s ``verified``: the whole schedule simulated from the start, and again at twice
+    the steps per cycle (the time discretization's own error; no refinement, so exactly twice)."""
+    import math
+    from dataclasses import replace
+
+    import numpy as np
+
+    from ..quasistatic import NotConvergedError, SolverSettings, se2_compose
+    from ..schedule import simulate_schedule
+    L = robot.body_length_m
+    k = 2 * res.steps_per_cycle
+    fine = simulate_schedule(sched, robot, medium, replace(solver or SolverSettings(), n_steps=k, refine=False))
+    if not fine.converged:
+        raise NotConvergedError(f"plan: the check at {k} steps per cycle: {fine.message}")
+    f = se2_compose(np.asarray(plan.poses[0]), fine.final_pose())
+    return {"simulated_end_pose": {"x_bl": end[0] / L, "y_bl": end[1] / L, "heading_deg": math.degrees(end[2])},
+            "max_difference_from_plan": float(np.max(np.abs(end - plan.poses[-1]))),
+            "note": "the whole concatenated schedule simulated from the start pose",
+            "fine": {"steps_per_cycle": k,
+                     "end_pose": {"x_bl": f[0] / L, "y_bl": f[1] / L, "heading_deg": math.degrees(f[2])},
+                     "position_difference_bl": float(np.hypot(*(f[:2] - end[:2])) / L),
+                     "heading_difference_deg": float(math.degrees(f[2] - end[2]))}}
+
+
+def _say_resolution(fine: dict, plan, L: float) -> None:
+    """One line on the end pose at twice the steps; a warning where that moves it more than the gap."""
+    import math
+    print(f"at {fine['steps_per_cycle']} steps per cycle (twice): the end pose moves "
+          f"{fine['position_difference_bl']:.4f} BL and {fine['heading_difference_deg']:+.3f} deg")
+    drift_m = fine["position_difference_bl"] * L
+    if math.isfinite(plan.min_clearance_m) and drift_m > plan.min_clearance_m:
+        warn_line(f"the plan's end moves {drift_m * 100:.2f} cm at twice the time resolution, more than its "
+                  f"{plan.min_clearance_m * 100:.2f} cm peg gap: its clearance rests on the resolution (try --steps)")
+
+
 def run(args) -> int:
     import json
     import math
@@ -178,9 +214,7 @@ def run(args) -> int:
     end = se2_compose(np.asarray(plan.poses[0]), res.final_pose())
     d = plan.to_dict(robot)
     d["env"] = {"kind": kind, "spacing_bl": spacing, "peg_diameter_m": args.peg_diameter_m}
-    d["verified"] = {"simulated_end_pose": {"x_bl": end[0] / L, "y_bl": end[1] / L, "heading_deg": math.degrees(end[2])},
-                     "max_difference_from_plan": float(np.max(np.abs(end - plan.poses[-1]))),
-                     "note": "the whole concatenated schedule simulated from the start pose"}
+    d["verified"] = _verified(plan, sched, robot, medium, solver, res, end)
     save_schedule(args.output, sched, robot, plan=json.loads(json.dumps(d)))
     if args.figure is not None:
         from ..planning.plots import plot_plan
@@ -194,6 +228,7 @@ def run(args) -> int:
     print(f"plan: {len(plan.primitives)} primitives, {plan.cycles:g} cycles, {plan.expansions} poses expanded "
           f"in {plan.time_s:.3f} s; {clear}")
     print(f"end pose (simulated): x {end[0] / L:+.3f} BL, y {end[1] / L:+.3f} BL, heading {math.degrees(end[2]):+.1f} deg")
+    _say_resolution(d["verified"]["fine"], plan, L)
     print(f"wrote {args.output}")
     if args.mujoco is not None:
         env = {"kind": kind, "spacing_bl": spacing, "peg_diameter_m": args.peg_diameter_m}
