@@ -431,14 +431,23 @@ def test_a_peg_board_too_large_to_hold_is_one_line(tmp_path, capsys):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_a_file_name_too_long_is_one_line_before_any_work(tmp_path, capsys, examples_dir):
+@pytest.mark.parametrize("length, start", [(240, "omegaturn: error: --save: the file name "),
+                                           (300, "omegaturn: error: --save: '")])
+def test_a_file_name_too_long_is_one_line_before_any_work(tmp_path, capsys, examples_dir, length, start):
     """A name over the file system's limit (with room for the temporary file written first) failed
-    after the work with "File name too long", naming no flag."""
-    name = "x" * 240 + ".json"
+    after the work with "File name too long", naming no flag; one over the limit itself (300
+    bytes: the check of whether it is a folder already fails) still named no flag."""
+    name = "x" * length + ".json"
     rc = main(["simulate", str(examples_dir / "omega_turn.json"), "--save", str(tmp_path / name)])
     err = capsys.readouterr().err
-    assert rc == 2 and err.count("\n") == 1 and err.startswith("omegaturn: error: --save: the file name ")
-    assert "too long" in err and list(tmp_path.iterdir()) == []
+    assert rc == 2 and err.count("\n") == 1 and err.startswith(start), err
+    assert "too long" in err.lower() and list(tmp_path.iterdir()) == []
+
+
+def test_a_folder_name_too_long_is_one_line(tmp_path, capsys):
+    rc = main(["peg-map", "-o", str(tmp_path / ("x" * 300)), "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and err.startswith("omegaturn: error: output: cannot use folder '"), err
 
 
 @pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full (Linux)")

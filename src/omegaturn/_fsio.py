@@ -30,11 +30,14 @@ def check_output_dir(path, *, name: str = "output") -> Path:
     if not str(path).strip():  # Path("") is the current folder: never what an empty value meant
         raise InputError(f"{name}: an empty name; give a folder")
     p = Path(path)
-    if p.exists() and not p.is_dir():
-        raise InputError(f"{name}: {show(str(p))} exists and is not a folder")
-    for parent in p.parents:
-        if parent.exists() and not parent.is_dir():
-            raise InputError(f"{name}: {show(str(p))} lies below {show(str(parent))}, which is a file")
+    try:
+        if p.exists() and not p.is_dir():
+            raise InputError(f"{name}: {show(str(p))} exists and is not a folder")
+        for parent in p.parents:
+            if parent.exists() and not parent.is_dir():
+                raise InputError(f"{name}: {show(str(p))} lies below {show(str(parent))}, which is a file")
+    except OSError as e:  # a name longer than the system takes (exists() passes ENAMETOOLONG on)
+        raise InputError(f"{name}: cannot use folder {show(str(p))}: {_reason(e)}") from None
     try:
         p.mkdir(parents=True, exist_ok=True)
     except OSError as e:
@@ -53,7 +56,12 @@ def check_output_file(path, *, name: str = "output") -> Path:
     p = Path(path)
     if str(path) == "":
         raise InputError(f"{name}: an empty name; give a file name")
-    if str(path) in (".", "..") or p.is_dir() or str(path).endswith(os.sep):
+    try:
+        is_dir = p.is_dir()
+    except OSError as e:  # a name or path longer than the system takes (is_dir passes ENAMETOOLONG on)
+        raise InputError(f"{name}: {show(str(path))}: {e.strerror or 'cannot be used'} "
+                         f"({len(os.fsencode(p.name))}-byte file name)") from None
+    if str(path) in (".", "..") or is_dir or str(path).endswith(os.sep):
         raise InputError(f"{name}: {show(str(path))} is a folder; give a file name")
     folder = p.parent if str(p.parent) else Path(".")
     check_output_dir(folder, name=name)
