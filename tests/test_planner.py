@@ -359,3 +359,16 @@ def test_the_swept_links_cover_the_motion_between_simulated_steps(prims):
         # the same end of the nearer of the two sub-steps around it)
         d = cKDTree(np.concatenate([prim.links[:, 0], prim.links[:, 1], prim.links.mean(axis=1)])).query(q)[0]
         assert d.max() <= step / 2 + 0.001, (prim.name, d.max())
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["--start", "0,0,0", "--goal", "0,0"], "--goal: the start is already at the goal (within --goal-tol-bl 0.25)"),
+    (["--start", "0,0,0", "--goal", "1,0", "--env", "pegboard:0.1", "--peg-diameter-m", "1"],
+     "peg_diameter_m: 1 m pegs touch at spacing 0.126 m (0.1 BL)")])
+def test_cli_plan_says_what_the_user_gave_wrong(tmp_path, capsys, argv, msg):
+    """A goal at the start said "segments: a schedule needs at least one segment"; pegs wider than
+    their spacing gave "no forward serpenoid fits the -89.1 cm channels" (give --forward)."""
+    rc = main(["plan", *argv, "-o", str(tmp_path / "p.json")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and msg in err, err
+    assert list(tmp_path.iterdir()) == []

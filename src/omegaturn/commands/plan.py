@@ -206,6 +206,10 @@ def run(args) -> int:
     except PlanNotFoundError as e:
         sys.stderr.write(f"omegaturn: no plan: {e}\n")
         return 3
+    if not plan.primitives:  # (a schedule of no segment was refused with an internal message)
+        from .._validate import InputError
+        raise InputError(f"--goal: the start is already at the goal (within --goal-tol-bl {args.goal_tol_bl:g}"
+                         f"{'' if gh is None else f' and --heading-tol-deg {args.heading_tol_deg:g}'}); nothing to plan")
     sched = plan.schedule()
     res = simulate_schedule(sched, robot, medium, solver)
     if not res.converged:  # no end pose is printed or saved (exit 3)

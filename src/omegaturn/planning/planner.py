@@ -74,7 +74,11 @@ class Scene:
         """
         from ..sim.environments import hex_lattice
         spacing_bl = check_real("spacing_bl", spacing_bl, 0.0, 10.0, lo_open=True)
-        c = hex_lattice(spacing_bl * robot.body_length_m, extent_bl * robot.body_length_m)
+        s = spacing_bl * robot.body_length_m
+        if check_real("peg_diameter_m", peg_diameter_m, 0.0, 10.0, lo_open=True) >= s:  # as sim.PegBoard
+            raise InputError(f"peg_diameter_m: {peg_diameter_m:g} m pegs touch at spacing {s:g} m "
+                             f"({spacing_bl:g} BL); must be below the spacing")
+        c = hex_lattice(s, extent_bl * robot.body_length_m)
         return cls(np.asarray(c, dtype=float), np.full(len(c), peg_diameter_m / 2))
 
     @classmethod
