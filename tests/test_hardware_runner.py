@@ -270,8 +270,11 @@ def test_cli_emulate_and_log(examples_dir, tmp_path, capsys):
     (["--port", "/nonexistent/ttyUSB9"], "--port: cannot open"),
     (["--dry-run", "--period-s", "1"], "peak joint speed"),
     (["--dry-run", "--ids", "1-8"], "ids: 8 servo IDs for 16 joints"),
-    (["--dry-run", "--ids", "1-1000000000000"], "--ids: IDs must be different, each in 0..252"),  # was MemoryError
-    (["--dry-run", "--ids", "1-" + "9" * 20], "--ids: IDs must be different, each in 0..252"),  # OverflowError
+    (["--dry-run", "--ids", "1-1000000000000"], "argument --ids: '1-1000000000000': each ID is in 0..252"),  # was MemoryError
+    (["--dry-run", "--ids", "1-" + "9" * 20], "each ID is in 0..252"),  # OverflowError
+    # an empty range and a repeated ID said "IDs must be different, each in 0..252", naming --ids twice
+    (["--dry-run", "--ids", "5-1"], "argument --ids: '5-1': an empty range (write it low-high)"),
+    (["--dry-run", "--ids", "1,2,2"], "argument --ids: ID 2 is given twice; IDs must be different"),
 ])
 def test_cli_refusals(examples_dir, capsys, argv, msg):
     try:

@@ -14,7 +14,7 @@ EXIT_STOPPED = 4  # stopped for safety: a bus error or a watchdog trip (torque d
 
 
 def _ids_arg(text: str):
-    """``1,2,3`` or ``1-16`` or a mix; each ID in 0..252."""
+    """``1,2,3`` or ``1-16`` or a mix; each ID in 0..252, none twice (argparse adds "argument --ids: ")."""
     out = []
     try:
         for part in text.split(","):
@@ -22,14 +22,18 @@ def _ids_arg(text: str):
             if "-" in part:
                 a, b = (int(x) for x in part.split("-", 1))
                 if not (0 <= a <= 252 and 0 <= b <= 252):  # checked before the range is made
-                    raise argparse.ArgumentTypeError("--ids: IDs must be different, each in 0..252")
+                    raise argparse.ArgumentTypeError(f"{part[:40]!r}: each ID is in 0..252")
+                if b < a:
+                    raise argparse.ArgumentTypeError(f"{part[:40]!r}: an empty range (write it low-high)")
                 out += list(range(a, b + 1))
             else:
                 out.append(int(part))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--ids: {text[:60]!r} is not a list like 1,2,3 or 1-16") from None
-    if not out or any(not 0 <= i <= 252 for i in out) or len(set(out)) != len(out):
-        raise argparse.ArgumentTypeError("--ids: IDs must be different, each in 0..252")
+        raise argparse.ArgumentTypeError(f"{text[:60]!r} is not a list like 1,2,3 or 1-16") from None
+    if not out or any(not 0 <= i <= 252 for i in out):
+        raise argparse.ArgumentTypeError("each ID is in 0..252")
+    if len(set(out)) != len(out):
+        raise argparse.ArgumentTypeError(f"ID {next(i for i in out if out.count(i) > 1)} is given twice; IDs must be different")
     return tuple(out)
 
 
