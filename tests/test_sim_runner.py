@@ -381,3 +381,17 @@ def test_mujoco_on_a_schedule_checks_the_robot_flag(tmp_path, examples_dir, caps
     rc = main(["mujoco", str(sched), "--cycles", "1", "--robot", str(six)])
     err = capsys.readouterr().err
     assert rc == 2 and err == f"omegaturn: error: --robot: {six} has 6 yaw joints, the gait has 8\n", err
+
+
+@pytest.mark.parametrize("kw, ok", [(dict(period_s=2.0, control_rate_hz=0.1, timestep_s=0.05), False),
+                                    (dict(period_s=2.0, control_rate_hz=4.0, timestep_s=0.05), True),
+                                    (dict(period_s=2.0, control_rate_hz=2.0, timestep_s=0.05), False)])
+def test_a_control_rate_too_slow_to_command_the_gait_is_refused(kw, ok):
+    """0.1 Hz at a 2 s gait period never commanded the gait (one tick in 10 s: "+0.00 +- 0.00 deg
+    per cycle", exit 0); at least 8 ticks per cycle are required (4 Hz x 2 s = 8: allowed)."""
+    from omegaturn._validate import InputError
+    if ok:
+        assert SimSettings(**kw).control_rate_hz * SimSettings(**kw).period_s >= 8
+    else:
+        with pytest.raises(InputError, match=r"control_rate_hz: .* commands per gait cycle of 2 s; at least 8"):
+            SimSettings(**kw)

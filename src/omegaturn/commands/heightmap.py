@@ -67,9 +67,13 @@ def robot_from_args(args, base=None, n_joints=None):
 
 def joints_from_args(args, default=8):
     if args.joints is None:
-        if getattr(args, "robot_spec", None) is not None:  # the joints of --robot
+        if getattr(args, "robot_spec", None) is not None:  # the joints of --robot, in the same range
             from ..robots import get_robot
-            return get_robot(args.robot_spec).n_joints
+            n = get_robot(args.robot_spec).n_joints
+            if not 3 <= n <= 200:
+                from .._validate import InputError
+                raise InputError(f"--robot: {args.robot_spec} has {n} yaw joints; the two-wave template needs 3 to 200")
+            return n
         return default
     return check_int("joints", args.joints, 3, 200)
 

@@ -21,6 +21,10 @@ __all__ = ["SimSettings", "Scene", "build_scene", "OPEN_LOOP", "resolve_sim"]
 OPEN_LOOP = AdmittanceSettings(compliant=False)
 
 
+#: Fewest control ticks per gait cycle (a slower rate samples the gait too coarsely to command it).
+MIN_TICKS_PER_CYCLE = 8
+
+
 @dataclass(frozen=True)
 class SimSettings:
     """Time scales of a trial and the thresholds that judge it.
@@ -80,6 +84,10 @@ class SimSettings:
         if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
             raise InputError(f"control_rate_hz: the control period 1/{self.control_rate_hz:g} s must be a "
                              f"whole number (>= 1) of time steps of {self.timestep_s:g} s")
+        if self.control_rate_hz * self.period_s < MIN_TICKS_PER_CYCLE - 1e-9:  # 0.1 Hz at 2 s: never commanded
+            raise InputError(f"control_rate_hz: {self.control_rate_hz:g} Hz gives "
+                             f"{self.control_rate_hz * self.period_s:g} commands per gait cycle of {self.period_s:g} s; "
+                             f"at least {MIN_TICKS_PER_CYCLE}")
 
     @property
     def substeps(self) -> int:
