@@ -505,3 +505,19 @@ def test_a_flag_quick_mode_would_replace_is_refused_with_quick(tmp_path, capsys,
     err = capsys.readouterr().err
     assert rc == 2 and err == f"omegaturn: error: {flag}: not with --quick (quick mode sets it; leave out --quick to choose it)\n"
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["turn", "--angle", "90", "--gait", "{ex}/omega_turn.json", "--kinds", "offset"], "--kinds: only with --atlas"),
+    (["turn", "--angle", "90", "--gait", "{ex}/omega_turn.json", "--trials", "5"], "--trials: only with --mujoco"),
+    (["run", "{ex}/omega_turn.json", "--dry-run", "--torque-reference", "raw"], "--torque-reference: only with --compliant"),
+    (["run", "{ex}/omega_turn.json", "--dry-run", "--calibrate-cycles", "5"], "--calibrate-cycles: only with --compliant"),
+    (["plan", "--start", "0,0,0", "--goal", "1,0", "--gait", "{ex}/omega_turn.json", "--steered"],
+     "--gait: not with --steered")])
+def test_a_flag_that_would_be_ignored_is_refused(tmp_path, capsys, examples_dir, argv, msg):
+    """Each of these ran with exit 0 and the flag silently ignored."""
+    argv = [a.replace("{ex}", str(examples_dir)) for a in argv]
+    rc = main([*argv, *(["-o", str(tmp_path / "o.json")] if argv[0] != "run" else [])])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and err.startswith(f"omegaturn: error: {msg}"), err
+    assert list(tmp_path.iterdir()) == []

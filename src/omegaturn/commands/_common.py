@@ -88,6 +88,15 @@ def warn_line(line: str) -> None:
     sys.stderr.write(f"omegaturn: warning: {line}\n")
 
 
+def only_with(args, dest: str, flag: str, default, ok: bool, what: str) -> None:
+    """Fill ``dest`` with ``default`` when its flag was not given (its argparse default is None), and
+    refuse it in one line when it was given where it does nothing (``ok`` False): it was ignored."""
+    if getattr(args, dest) is None:
+        setattr(args, dest, default)
+    elif not ok:
+        raise InputError(f"{flag}: only with {what} (it would be ignored)")
+
+
 def quick_overrides(args, defaults: dict) -> None:
     """Fill the flags that ``--quick`` sets (``defaults``: dest -> (flag, full-mode default)): a
     flag given with ``--quick`` is refused in one line, since quick mode would silently replace it

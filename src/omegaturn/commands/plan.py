@@ -176,6 +176,9 @@ def run(args) -> int:
     from ..schedule import save_schedule, simulate_schedule
     from ._common import cache_from_args, robot_spec_from_args, solver_settings
 
+    if args.steered and args.gait is not None:
+        from .._validate import InputError
+        raise InputError("--gait: not with --steered (the steered turn bends the forward gait; --gait would be ignored)")
     output_path(args.output, suffixes=(".json",))
     if args.figure is not None:
         output_path(args.figure, flag="--figure", suffixes=(".png", ".pdf", ".svg"))

@@ -8,7 +8,7 @@ ORDER = 16
 import argparse
 
 from .._signals import EXIT_INTERRUPTED, EXIT_TERMINATED
-from ._common import add_robot_file_arg, int_arg, output_path, real_arg, robot_spec_from_args
+from ._common import add_robot_file_arg, int_arg, only_with, output_path, real_arg, robot_spec_from_args
 
 EXIT_STOPPED = 4  # stopped for safety: a bus error or a watchdog trip (torque disabled)
 
@@ -72,9 +72,9 @@ def register(sub):
                    help="pitch-yaw: 2N servos, odd joints yaw (default); yaw: N yaw servos only")
     p.add_argument("--compliant", action="store_true",
                    help="run the admittance controller (eq. 6) on the measured joint torques (gait files only)")
-    p.add_argument("--torque-reference", choices=("baseline", "raw"), default="baseline",
+    p.add_argument("--torque-reference", choices=("baseline", "raw"), default=None,
                    help="with --compliant: baseline (default; recorded in the calibration cycles) or raw")
-    p.add_argument("--calibrate-cycles", type=int_arg("--calibrate-cycles", 1, 100), default=1, metavar="INT",
+    p.add_argument("--calibrate-cycles", type=int_arg("--calibrate-cycles", 1, 100), default=None, metavar="INT",
                    help="open-loop cycles recorded as the torque baseline with --compliant (default 1)")
     p.add_argument("--velocity-limit-dps", type=real_arg("--velocity-limit-dps", 0.0, 5000.0, lo_open=True),
                    default=None, metavar="DEG_S",
@@ -127,6 +127,8 @@ def run(args) -> int:
     from ..io import load_gait
     from ..schedule import is_schedule_file
 
+    only_with(args, "torque_reference", "--torque-reference", "baseline", args.compliant, "--compliant")
+    only_with(args, "calibrate_cycles", "--calibrate-cycles", 1, args.compliant, "--compliant")
     servo = servo_model(args.servo, runnable=True)
     if args.log is not None:
         output_path(args.log, flag="--log", suffixes=(".json",))

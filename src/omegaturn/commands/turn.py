@@ -4,7 +4,7 @@ from __future__ import annotations
 
 ORDER = 41
 
-from ._common import (add_output_arg, add_robot_args, add_solver_args, int_arg, names_arg, output_path,
+from ._common import (add_output_arg, add_robot_args, add_solver_args, int_arg, names_arg, only_with, output_path,
                       real_arg, robot_from_args, solver_settings)
 
 
@@ -20,7 +20,7 @@ def register(sub):
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--gait", metavar="JSON", help="turning gait file (full amplitude)")
     src.add_argument("--atlas", metavar="JSON", help="atlas file (omegaturn atlas); its --kinds curves are used")
-    p.add_argument("--kinds", type=names_arg("--kinds"), default=("omega",), metavar="LIST",
+    p.add_argument("--kinds", type=names_arg("--kinds"), default=None, metavar="LIST",
                    help="with --atlas: comma-separated curves that compete (fewest cycles, then smallest "
                         "swept area): omega, geometric, offset (default omega)")
     p.add_argument("--for", dest="plan_for", choices=("quasistatic", "mujoco"), default="quasistatic",
@@ -35,7 +35,7 @@ def register(sub):
     p.add_argument("--mujoco", choices=("open", "closed"), default=None,
                    help="also run the turn in MuJoCo on flat ground (10 s period): open = the schedule as "
                         "planned; closed = cycle by cycle on the measured heading; reports the error")
-    p.add_argument("--trials", type=int_arg("--trials", 1, 100), default=1, metavar="INT",
+    p.add_argument("--trials", type=int_arg("--trials", 1, 100), default=None, metavar="INT",
                    help="MuJoCo trials (seeds 0..INT-1, each a random start heading; default 1)")
     add_output_arg(p, metavar="JSON", help="schedule file to write (.json)")
     p.add_argument("--figure", metavar="PNG", help="also write the path and heading figure")
@@ -107,6 +107,8 @@ def run(args) -> int:
     from ..planning import turn_by_angle
     from ..schedule import Segment, save_schedule
 
+    only_with(args, "kinds", "--kinds", ("omega",), args.atlas is not None, "--atlas")
+    only_with(args, "trials", "--trials", 1, args.mujoco is not None, "--mujoco")
     output_path(args.output, suffixes=(".json",))
     if args.mujoco is not None:
         from .mujoco import _require_sim
