@@ -117,6 +117,17 @@ def _dry_run(plan, args):
         print(f"{t:.3f}," + ",".join(str(int(x)) for x in row))
 
 
+def _check_flags(args) -> None:
+    """The flags that need no file read: each refused in one line before anything runs."""
+    from .._validate import InputError
+    only_with(args, "torque_reference", "--torque-reference", "baseline", args.compliant, "--compliant")
+    only_with(args, "calibrate_cycles", "--calibrate-cycles", 1, args.compliant, "--compliant")
+    if args.log is not None:
+        output_path(args.log, flag="--log", suffixes=(".json",))
+    if not (args.dry_run or args.emulate) and not args.port:
+        raise InputError("--port: required (the servo bus, e.g. /dev/ttyUSB0), or use --dry-run or --emulate")
+
+
 def run(args) -> int:
     import math
     import sys
@@ -127,13 +138,8 @@ def run(args) -> int:
     from ..io import load_gait
     from ..schedule import is_schedule_file
 
-    only_with(args, "torque_reference", "--torque-reference", "baseline", args.compliant, "--compliant")
-    only_with(args, "calibrate_cycles", "--calibrate-cycles", 1, args.compliant, "--compliant")
+    _check_flags(args)
     servo = servo_model(args.servo, runnable=True)
-    if args.log is not None:
-        output_path(args.log, flag="--log", suffixes=(".json",))
-    if not (args.dry_run or args.emulate) and not args.port:
-        raise InputError("--port: required (the servo bus, e.g. /dev/ttyUSB0), or use --dry-run or --emulate")
     schedule = is_schedule_file(args.gait)
     if schedule and args.compliant:
         raise InputError("--compliant: not available for schedule files yet (they run open loop)")
