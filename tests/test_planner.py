@@ -318,6 +318,18 @@ def test_the_primitives_cache_warns_about_a_damaged_entry_and_keys_every_solver_
     # a solver differing in a field the key left out (refine) has its own entry
     build_primitives(Robot(), solver=SolverSettings(refine=False), warn=warned.append, **kw)
     assert len(list(tmp_path.iterdir())) == 2 and len(warned) == 1
+    # the entry keeps the schedules, not the swept links (46 MB of them at the 2.5 mm sweep step):
+    # those are simulated again on reuse, and a step that moves otherwise is recomputed with a line
+    size = entry.stat().st_size
+    assert size < 200_000, size
+    d = json.loads(entry.read_text())
+    d["result"][0]["delta"][0] += 0.01  # edited, with a digest made to match
+    from omegaturn._jobs import digest
+    d["digest"] = digest(d["result"])
+    entry.write_text(json.dumps(d))
+    third = build_primitives(Robot(), warn=warned.append, **kw)
+    assert len(warned) == 2 and "moves otherwise when simulated again: recomputed" in warned[1], warned
+    assert np.allclose([p.delta for p in third], [p.delta for p in first], rtol=0, atol=1e-12)
 
 
 def test_cli_plan_with_an_unstable_mujoco_run_prints_no_errors_and_exits_3(tmp_path, capsys, monkeypatch,

@@ -127,6 +127,18 @@ def _primitives(args, robot, turn_gait, narrow, medium, solver):
                             cache=args.cache, warn=warn_line)
 
 
+def _at_goal_already(args, *, force: bool = False) -> None:
+    """Refuse a start already at the goal (position, and heading if one is given), in one line."""
+    import math
+
+    from .._validate import InputError
+    (sx, sy, sh), (gx, gy, gh) = args.start, args.goal
+    dh = 0.0 if gh is None else abs((sh - gh + 180) % 360 - 180)
+    if force or (math.hypot(sx - gx, sy - gy) <= args.goal_tol_bl and dh <= args.heading_tol_deg):
+        raise InputError(f"--goal: the start is already at the goal (within --goal-tol-bl {args.goal_tol_bl:g}"
+                         f"{'' if gh is None else f' and --heading-tol-deg {args.heading_tol_deg:g}'}); nothing to plan")
+
+
 def _verified(plan, sched, robot, medium, solver, res, end) -> dict:
     """``plan.json``'s ``verified``: the whole schedule simulated from the start, and again at twice
     the steps per cycle (the time discretization's own error; no refinement, so exactly twice)."""
@@ -197,6 +209,7 @@ def run(args) -> int:
                             extent_bl=max(6.0, 1.5 + max(abs(v) for v in args.start[:2] + args.goal[:2]))))
     medium, solver = parse_medium(args.medium), solver_settings(args)
     narrow = kind == "pegboard" and spacing < 0.6
+    _at_goal_already(args)  # before the primitives are built (seconds)
     prims = _primitives(args, robot, turn_gait, narrow, medium, solver)
     res_bl = args.resolution_bl or (0.05 if narrow else 0.1)
     sx, sy, sh = args.start
@@ -210,9 +223,7 @@ def run(args) -> int:
         sys.stderr.write(f"omegaturn: no plan: {e}\n")
         return 3
     if not plan.primitives:  # (a schedule of no segment was refused with an internal message)
-        from .._validate import InputError
-        raise InputError(f"--goal: the start is already at the goal (within --goal-tol-bl {args.goal_tol_bl:g}"
-                         f"{'' if gh is None else f' and --heading-tol-deg {args.heading_tol_deg:g}'}); nothing to plan")
+        _at_goal_already(args, force=True)
     sched = plan.schedule()
     res = simulate_schedule(sched, robot, medium, solver)
     if not res.converged:  # no end pose is printed or saved (exit 3)

@@ -303,7 +303,8 @@ def build_primitives(robot: Robot, medium: ForceLaw | None = None, solver: Solve
 
     Defaults: the example omega turn (``TwoWave.example()``, 8 joints) and
     :func:`default_forward_gait`. ``cache`` (a :class:`omegaturn._jobs.Cache` or folder) keeps
-    the built set, keyed by every input and by the package source.
+    the built set's schedules, keyed by every input and by the package source; on reuse each is
+    simulated again for its links, and one whose step differs from the entry's is rebuilt.
 
     Parameters
     ----------
@@ -350,16 +351,30 @@ def build_primitives(robot: Robot, medium: ForceLaw | None = None, solver: Solve
     job = {"robot": robot.to_dict(), "medium": medium.describe(), "turn": turn_gait.to_file_dict(),
            "forward": forward_gait.to_file_dict(), "angles_deg": [float(a) for a in angles_deg],
            "forward_cycles": [int(c) for c in forward_cycles], "sweep_step_m": step,
-           "blend": float(blend), "steered": bool(steered), "layout": "window/3",
+           "blend": float(blend), "steered": bool(steered), "layout": "window/4",
            "solver": solver}  # every field (refine, max_steps, ...): each can change a primitive
     kind = "omegaturn.planning.primitives"
     key = cache.key(kind, job)
     found, result = cache.reuse(kind, key, warn=warn)
     if found:
-        return [_from_dict(d) for d in result]
+        # the entry keeps each primitive's schedule (what the search for its turn found, seconds of
+        # work) and its step; the links are simulated again (milliseconds) and the step compared
+        prims = [_from_dict(d, robot, medium, solver, step) for d in result]
+        bad = next((p.name for p, d in zip(prims, result) if not np.allclose(p.delta, d["delta"], rtol=0, atol=1e-9)), None)
+        if bad is None:
+            return prims
+        (warn or _cache_warning)(f"cache entry of the motion primitives: {bad} moves otherwise when simulated "
+                                 "again: recomputed")
     prims = _build(robot, medium, solver, **args)
     cache.store(kind, key, job, [_to_dict(p) for p in prims])
     return prims
+
+
+def _cache_warning(line: str) -> None:
+    import warnings
+
+    from .._jobs import CacheWarning
+    warnings.warn(line, CacheWarning, stacklevel=3)
 
 
 def _build(robot, medium, solver, *, turn_gait, forward_gait, angles_deg, forward_cycles, sweep_step_m,
@@ -384,15 +399,16 @@ def _build(robot, medium, solver, *, turn_gait, forward_gait, angles_deg, forwar
 
 
 def _to_dict(p: Primitive) -> dict:
+    """A primitive as a cache entry keeps: its schedule piece and step (not its links, which at a
+    2.5 mm sweep step made a 46 MB entry; :func:`_from_dict` simulates them again)."""
     from ..schedule import schedule_to_dict
     return {"name": p.name, "schedule": schedule_to_dict(Schedule(p.segments)), "delta": list(p.delta),
-            "cycles": p.cycles, "links": p.links.tolist(), "pads": p.pads.tolist(), "turn_deg": p.turn_deg,
-            "first": None if p.first is None else _to_dict(p.first)}
+            "cycles": p.cycles, "turn_deg": p.turn_deg, "first": None if p.first is None else _to_dict(p.first)}
 
 
-def _from_dict(d) -> Primitive:
+def _from_dict(d, robot, medium, solver, sweep_step_m) -> Primitive:
     from ..schedule import schedule_from_dict
-    sched, _ = schedule_from_dict(d["schedule"])
-    return Primitive(d["name"], sched.segments, tuple(d["delta"]), float(d["cycles"]),
-                     np.asarray(d["links"], dtype=float), float(d["turn_deg"]),
-                     None if d.get("first") is None else _from_dict(d["first"]), np.asarray(d["pads"], dtype=float))
+    full = d if d.get("first") is None else d["first"]
+    sched, _ = schedule_from_dict(full["schedule"])
+    return _primitive(d["name"], list(sched.segments), robot, medium, solver, sweep_step_m,
+                      turn_deg=float(d["turn_deg"]), window=d.get("first") is not None)
