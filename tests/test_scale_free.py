@@ -95,7 +95,7 @@ def test_granular_table_scale(scale):
     assert _deg(ROBOT, _granular_table(scale), solver) == pytest.approx(ref, abs=TOL_DEG)
 
 
-@pytest.mark.parametrize("length", [1e-200, 1e-150, 1e-20, 1e-10, 1e-8, 1e-7, 1e-4, 5.0])
+@pytest.mark.parametrize("length", [1e-250, 1e-200, 1e-150, 1e-20, 1e-10, 1e-8, 1e-7, 1e-4, 5.0])
 @pytest.mark.parametrize("law", [None, Viscous()], ids=["coulomb", "viscous"])
 def test_length_scale(length, law):
     """Lengths scale the translation and leave the rotation (the body frame's turn) unchanged: the
@@ -108,6 +108,11 @@ def test_length_scale(length, law):
     assert m["converged"]
     assert m["rotation_deg_per_cycle"] == pytest.approx(ref["rotation_deg_per_cycle"], abs=TOL_DEG)
     assert m["displacement_bl_per_cycle"] == pytest.approx(ref["displacement_bl_per_cycle"], rel=1e-9)
+    # the self-collision clearance scales with the body (at 1e-250 m its squares underflowed: a
+    # collision of a body that has none)
+    assert m["self_collision"] == ref["self_collision"]
+    assert m["min_clearance_m"] / robot.body_length_m == pytest.approx(ref["min_clearance_m"] / ROBOT.body_length_m,
+                                                                      rel=1e-9)
 
 
 def test_extremes_at_once():

@@ -15,6 +15,7 @@ Conventions (fixed here, tested in ``tests/test_conventions.py``):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -430,8 +431,13 @@ def self_collision_clearance(theta: np.ndarray, robot: Robot, *, per_pair: bool 
     if len(pairs) == 0:
         out = np.full(np.shape(theta)[:-1] + ((0,) if per_pair else ()), np.inf)
         return out
-    # the arithmetic of every pair, less the pairs that cannot hold the minimum (omegaturn._clearance)
-    return min_clearance(kin.angle, kin.centre, robot.lengths, robot.widths, pairs, per_pair=per_pair)
+    # the arithmetic of every pair, less the pairs that cannot hold the minimum (omegaturn._clearance),
+    # in units of order one: the squared distances of 1e-250 m links underflowed to a collision
+    # (an exact power-of-two rescaling, 1 for body lengths of 2^-10 to 2^10 m, as the solvers')
+    L = robot.body_length_m
+    f = 1.0 if 2.0 ** -10 <= L <= 2.0 ** 10 else math.ldexp(1.0, -math.frexp(L)[1])
+    return min_clearance(kin.angle, kin.centre * f, robot.lengths * f, robot.widths * f, pairs,
+                         per_pair=per_pair) / f
 
 
 def joint_limit_margin(theta: np.ndarray, robot: Robot) -> np.ndarray:
