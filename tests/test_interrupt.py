@@ -158,18 +158,41 @@ def test_a_ctrl_c_dropped_in_a_finalizer_is_sent_again_and_reaches_the_command(c
 
 
 def test_main_says_an_interrupt_that_never_reached_it(monkeypatch, capsys):
-    """A Ctrl-C whose exception was dropped on the way (no re-raise possible: here the handler's
-    hook is bypassed) is not a success: one line and 130, not exit 0."""
+    """A Ctrl-C dropped in a finalizer by a command that then returns at once (before the signal
+    sent again lands) is not a success: one line and 130, not exit 0; and the signal sent again
+    never reaches the caller after main() returned (the review's late KeyboardInterrupt)."""
     import omegaturn.commands.gaits as gaits
-    from omegaturn import _signals
     from omegaturn.cli import main
 
     def finished_anyway(args):
-        _signals._raised.append(signal.SIGINT)  # the handler ran; its exception was lost
+        _RaisesInDel()
         return 0
     monkeypatch.setattr(gaits, "run", finished_anyway)
     assert main(["gaits"]) == 130
+    time.sleep(0.1)  # a late KeyboardInterrupt would be raised here
     assert capsys.readouterr().err == "omegaturn: interrupted\n"
+
+
+def test_main_in_another_thread_after_an_interrupt_is_not_interrupted(monkeypatch, capsys):
+    """The record of a Ctrl-C handled by one main() (130) does not follow a later main() run in a
+    worker thread (it returned 130 for a finished `gaits`)."""
+    import threading
+
+    import omegaturn.commands.gaits as gaits
+    from omegaturn.cli import main
+    real = gaits.run
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(gaits, "run", interrupted)
+    assert main(["gaits"]) == 130
+    monkeypatch.setattr(gaits, "run", real)
+    out = []
+    t = threading.Thread(target=lambda: out.append(main(["gaits"])))
+    t.start()
+    t.join()
+    assert out == [0]
+    capsys.readouterr()
 
 
 def test_ctrl_c_while_the_process_exits_is_its_one_line(tmp_path):

@@ -175,7 +175,8 @@ def test_a_pile_of_too_many_rocks_is_refused_in_one_line(capsys):
     assert abs(n_bed - int(bed.sum())) <= 3 and n_pour == len(v) - int(bed.sum())  # the lattice may differ by a few
     with pytest.raises(InputError, match=rf"rock_diameter_bl 0.01 .* more than {MAX_ROCKS}"):
         RockPile(rock_diameter_bl=0.01)
-    RockPile(rock_diameter_bl=0.1, extent_bl=1.0, layers=1.0)  # 121 + 400 + bed: allowed
+    RockPile(rock_diameter_bl=0.2, extent_bl=1.0, layers=1.0)  # about 204 + 100: allowed
+    assert sum(rock_counts(0.3, 2.2, 1.5)) <= MAX_ROCKS < sum(rock_counts(0.3, 2.8, 1.5))  # rests / did not
     rc = main(["mujoco", "examples/omega_turn.json", "--env", "rockpile", "--rock-diameter-bl", "0.01"])
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and "rock pile: rock_diameter_bl 0.01" in err
@@ -227,3 +228,16 @@ def test_a_pour_whose_physics_failed_is_caught(monkeypatch):
     monkeypatch.setattr(rp, "pour_model", poisoned)
     pile = _pour_cached.__wrapped__(SMALL, Robot().body_length_m, 5)
     assert "MuJoCo warning mjWARN_BADQVEL by t = 0.1 s of pouring" in pile.failure
+
+
+def test_a_plan_whose_rock_pile_would_be_too_large_is_refused_before_planning(tmp_path, capsys):
+    """`plan --env rockpile --mujoco` pours a pile reaching 0.6 BL past start and goal: a goal 4 BL
+    away asked for about 2900 rocks and failed after the plan; 3 BL poured for 50 s and never came
+    to rest. Refused at once, in terms of the start and goal."""
+    from omegaturn.cli import main
+    rc = main(["plan", "--env", "rockpile", "--mujoco", "closed", "--start", "0,0,0", "--goal", "4,0",
+               "-o", str(tmp_path / "p.json"), "--cache", "none"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err == ("omegaturn: error: --goal: the MuJoCo run's rock pile reaches 0.6 BL past start and "
+                               "goal, and more than 800 rocks cannot be poured: keep both within 1.7 BL of the origin\n")
+    assert list(tmp_path.iterdir()) == []

@@ -393,5 +393,5 @@ def test_a_control_rate_too_slow_to_command_the_gait_is_refused(kw, ok):
     if ok:
         assert SimSettings(**kw).control_rate_hz * SimSettings(**kw).period_s >= 8
     else:
-        with pytest.raises(InputError, match=r"control_rate_hz: .* commands per gait cycle of 2 s; at least 8"):
+        with pytest.raises(InputError, match=r"control_rate_hz, period_s: .* commands per gait cycle of 2 s; at least 8"):
             SimSettings(**kw)

@@ -13,7 +13,8 @@ import contextlib
 import signal
 import threading
 
-__all__ = ["Terminated", "sigterm_as_interrupt", "how_stopped", "command_signals", "swallowed", "exit_quietly_on_signal"]
+__all__ = ["Terminated", "sigterm_as_interrupt", "how_stopped", "command_signals", "swallowed", "exit_quietly_on_signal",
+           "SignalRecord"]
 
 #: Exit codes as a shell reports the signals: 128 + SIGINT, 128 + SIGTERM.
 EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143
@@ -41,56 +42,66 @@ def sigterm_as_interrupt():
         signal.signal(signal.SIGTERM, old)
 
 
-#: The signals the command line's handlers raised as exceptions, until one reaches its ``except``.
-_raised: list[int] = []
+class SignalRecord:
+    """What one :func:`command_signals` block saw: the signals its handlers raised as exceptions,
+    and the timer of a signal sent again (cancelled when the block ends)."""
+
+    def __init__(self):
+        self.raised: list[int] = []
+        self.timer = None
 
 
 @contextlib.contextmanager
 def command_signals():
-    """The command line's handlers for the block (main thread only): Ctrl-C raises
-    ``KeyboardInterrupt`` and SIGTERM :class:`Terminated`, as :func:`sigterm_as_interrupt`, and
-    each is recorded. Python drops an exception raised where it cannot propagate (a garbage
-    collector callback, a ``__del__``: Dask's GC diagnosis once swallowed a Ctrl-C, printed five
-    lines and let the run finish with exit 0); such a drop is caught by the unraisable hook, which
-    sends the signal again so that it lands in ordinary code, and :func:`swallowed` tells a caller
-    that an interrupt never reached it."""
+    """The command line's handlers for the block (main thread only; elsewhere a no-op): Ctrl-C
+    raises ``KeyboardInterrupt`` and SIGTERM :class:`Terminated`, as :func:`sigterm_as_interrupt`,
+    and each is recorded in the :class:`SignalRecord` the block yields. Python drops an exception
+    raised where it cannot propagate (a garbage collector callback, a ``__del__``: Dask's GC
+    diagnosis once swallowed a Ctrl-C, printed five lines and let the run finish with exit 0);
+    such a drop is caught by the unraisable hook, which sends the signal again from a timer so
+    that it lands in ordinary code, and :func:`swallowed` tells a caller that an interrupt never
+    reached it."""
     import sys
+    record = SignalRecord()
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield record
         return
-    _raised.clear()
 
     def handler(signum, frame):
-        _raised.append(signum)
+        record.raised.append(signum)
         raise Terminated("SIGTERM") if signum == signal.SIGTERM else KeyboardInterrupt
 
     def unraisable(u, previous=sys.unraisablehook):
-        if isinstance(u.exc_value, KeyboardInterrupt) and _raised:
-            # again, from a thread: its handler then runs in the main thread's ordinary code, after
+        if isinstance(u.exc_value, KeyboardInterrupt) and record.raised:
+            # again, from a timer: its handler then runs in the main thread's ordinary code, after
             # the callback that dropped it (raise_signal here would raise inside this hook)
             import os
-            t = threading.Timer(0.01, os.kill, args=(os.getpid(), _raised[-1]))
-            t.daemon = True
-            t.start()
+            if record.timer is None:
+                record.timer = threading.Timer(0.01, os.kill, args=(os.getpid(), record.raised[-1]))
+                record.timer.daemon = True
+                record.timer.start()
             return
         previous(u)
 
     old = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
     old_hook, sys.unraisablehook = sys.unraisablehook, unraisable
     try:
-        yield
+        yield record
     finally:
+        if record.timer is not None:
+            record.timer.cancel()  # the block is over: the caller gets no late interrupt
+            record.timer.join()
         sys.unraisablehook = old_hook
         for sig, h in old.items():
             signal.signal(sig, h)
 
 
-def swallowed() -> tuple[str, int] | None:
+def swallowed(record: SignalRecord) -> tuple[str, int] | None:
     """After a :func:`command_signals` block that ended without an interrupt: ``(word, code)`` of
-    a signal that arrived and whose exception was dropped on the way (None if none was)."""
-    if not _raised:
+    a signal that arrived in it and whose exception was dropped on the way (None if none was)."""
+    if not record.raised:
         return None
-    return ("terminated (SIGTERM)", EXIT_TERMINATED) if _raised[-1] == signal.SIGTERM \
+    return ("terminated (SIGTERM)", EXIT_TERMINATED) if record.raised[-1] == signal.SIGTERM \
         else ("interrupted", EXIT_INTERRUPTED)
 
 

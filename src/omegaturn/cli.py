@@ -111,17 +111,17 @@ def main(argv=None) -> int:
     """
     from . import _signals
     try:
-        with _signals.command_signals():  # SIGTERM (kill, a batch scheduler's time limit) cleans up as Ctrl-C
+        with _signals.command_signals() as record:  # SIGTERM (kill, a batch scheduler's time limit) as Ctrl-C
             rc = _main(argv)
     except KeyboardInterrupt:
         word, code = _signals.how_stopped()
         sys.stderr.write(f"omegaturn: {word}\n")
         return code
     # an interrupt that arrived and was dropped on the way (not one a command handled and said)
-    late = _signals.swallowed()
+    late = _signals.swallowed(record)
     if late is not None and rc not in (_signals.EXIT_INTERRUPTED, _signals.EXIT_TERMINATED):
         sys.stderr.write(f"omegaturn: {late[0]}\n")
-        return late[1]
+        rc = late[1]
     if argv is None:  # the process's own command line: it exits next (not a caller's main([...]))
         _signals.exit_quietly_on_signal()
     return rc

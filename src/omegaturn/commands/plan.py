@@ -127,6 +127,27 @@ def _primitives(args, robot, turn_gait, narrow, medium, solver):
                             cache=args.cache, warn=warn_line)
 
 
+def _check_pile(args, robot) -> None:
+    """The MuJoCo run's rock pile covers start and goal: refuse, before any planning, one too large
+    to pour (a goal 4 BL away asked for about 2900 rocks, named in the pile's own terms)."""
+    import math
+
+    from .._validate import InputError
+    from ..planning.execute import mujoco_environment
+    L = robot.body_length_m
+    start = (args.start[0] * L, args.start[1] * L, math.radians(args.start[2]))
+    try:
+        mujoco_environment({"kind": "rockpile"}, start, robot, (args.goal[0] * L, args.goal[1] * L))
+    except InputError:
+        from ..sim.rockpile import MAX_ROCKS, RockPile, rock_counts
+        d = RockPile.__dataclass_fields__
+        fits = max(e / 100 for e in range(110, 2001) if sum(rock_counts(
+            d["rock_diameter_bl"].default, e / 100, d["layers"].default)) <= MAX_ROCKS)
+        raise InputError(f"--goal: the MuJoCo run's rock pile reaches 0.6 BL past start and goal, and more than "
+                         f"{MAX_ROCKS} rocks cannot be poured: keep both within {fits - 0.6:.1f} BL of the "
+                         f"origin") from None
+
+
 def _at_goal_already(args, *, force: bool = False) -> None:
     """Refuse a start already at the goal (position, and heading if one is given), in one line."""
     import math
@@ -210,6 +231,8 @@ def run(args) -> int:
     medium, solver = parse_medium(args.medium), solver_settings(args)
     narrow = kind == "pegboard" and spacing < 0.6
     _at_goal_already(args)  # before the primitives are built (seconds)
+    if kind == "rockpile" and args.mujoco is not None:
+        _check_pile(args, robot)
     prims = _primitives(args, robot, turn_gait, narrow, medium, solver)
     res_bl = args.resolution_bl or (0.05 if narrow else 0.1)
     sx, sy, sh = args.start

@@ -43,9 +43,10 @@ __all__ = ["RockPile", "SettledPile", "pour_pile", "pour_model", "prepare_piles"
 POUR_DT_S, POUR_MAX_S = 0.005, 8.0
 REST_SPEED, REST_SPIN = 0.01, 0.1
 #: Most rocks (bed and poured) a pile may have. The default pile has 202 and pours in about 1.5 s;
-#: the pour's cost grows faster than the count (390 rocks of 5 layers took 83 s), and 0.01 BL
-#: rocks over the default disc would be about 100,000 (MuJoCo could not allocate them).
-MAX_ROCKS = 2000
+#: the pour's cost grows faster than the count (390 rocks of 5 layers took 83 s), 0.01 BL rocks
+#: over the default disc would be about 100,000 (MuJoCo could not allocate them), and of default
+#: piles over wider discs 717 rocks (2.2 BL) came to rest within POUR_MAX_S, 1128 (2.8 BL) not.
+MAX_ROCKS = 800
 #: Bed rocks' grid spacing in mean diameters (they may intersect: only the surface they form counts).
 BED_SPACING = 0.8
 _HULL_POINTS = 20

@@ -85,9 +85,9 @@ class SimSettings:
             raise InputError(f"control_rate_hz: the control period 1/{self.control_rate_hz:g} s must be a "
                              f"whole number (>= 1) of time steps of {self.timestep_s:g} s")
         if self.control_rate_hz * self.period_s < MIN_TICKS_PER_CYCLE - 1e-9:  # 0.1 Hz at 2 s: never commanded
-            raise InputError(f"control_rate_hz: {self.control_rate_hz:g} Hz gives "
+            raise InputError(f"control_rate_hz, period_s: {self.control_rate_hz:g} Hz gives "
                              f"{self.control_rate_hz * self.period_s:g} commands per gait cycle of {self.period_s:g} s; "
-                             f"at least {MIN_TICKS_PER_CYCLE}")
+                             f"at least {MIN_TICKS_PER_CYCLE} (a faster control rate or a longer period)")
 
     @property
     def substeps(self) -> int:
