@@ -435,7 +435,9 @@ def self_collision_clearance(theta: np.ndarray, robot: Robot, *, per_pair: bool 
     # in units of order one: the squared distances of 1e-250 m links underflowed to a collision
     # (an exact power-of-two rescaling, 1 for body lengths of 2^-10 to 2^10 m, as the solvers')
     L = robot.body_length_m
-    f = 1.0 if 2.0 ** -10 <= L <= 2.0 ** 10 else math.ldexp(1.0, -math.frexp(L)[1])
+    if 2.0 ** -10 <= L <= 2.0 ** 10:  # as given (no copies: the optimizer's constraints call this often)
+        return min_clearance(kin.angle, kin.centre, robot.lengths, robot.widths, pairs, per_pair=per_pair)
+    f = math.ldexp(1.0, -math.frexp(L)[1])
     return min_clearance(kin.angle, kin.centre * f, robot.lengths * f, robot.widths * f, pairs,
                          per_pair=per_pair) / f
 
