@@ -223,7 +223,8 @@ class Cache:
             return False, None, "content does not match its digest (edited?)"
         return True, entry["result"], None
 
-    def reuse(self, kind: str, key: str, *, warn: Callable[[str], None] | None = None):
+    def reuse(self, kind: str, key: str, *, warn: Callable[[str], None] | None = None,
+              verify: Callable | None = None):
         """``(True, result)`` for a sound entry, else ``(False, None)``: what :func:`run_jobs`
         does with each job, for callers that cache one result of their own (one ``warn`` line,
         default :class:`CacheWarning`, about an entry that was there but unusable).
@@ -234,8 +235,10 @@ class Cache:
             As for :meth:`load`.
         warn : callable, optional
             ``warn(line)``.
+        verify : callable, optional
+            ``verify(None, result)``: None for a result to use, else why not (as ``run_jobs``'s).
         """
-        return _reuse(self, kind, key, None, None, warn)
+        return _reuse(self, kind, key, None, verify, warn)
 
     def store(self, kind: str, key: str, job, result) -> None:
         """Write one entry atomically (temporary file + rename; the folder is checked and created

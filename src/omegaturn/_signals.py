@@ -99,10 +99,12 @@ def command_signals():
 def swallowed(record: SignalRecord) -> tuple[str, int] | None:
     """After a :func:`command_signals` block that ended without an interrupt: ``(word, code)`` of
     a signal that arrived in it and whose exception was dropped on the way (None if none was)."""
-    if not record.raised:
-        return None
-    return ("terminated (SIGTERM)", EXIT_TERMINATED) if record.raised[-1] == signal.SIGTERM \
-        else ("interrupted", EXIT_INTERRUPTED)
+    return _stopped_by(record.raised[-1]) if record.raised else None
+
+
+def _stopped_by(signum: int) -> tuple[str, int]:
+    """The one line's word and the exit code of a stop by ``signum`` (SIGTERM or Ctrl-C)."""
+    return ("terminated (SIGTERM)", EXIT_TERMINATED) if signum == signal.SIGTERM else ("interrupted", EXIT_INTERRUPTED)
 
 
 def exit_quietly_on_signal() -> None:
@@ -113,8 +115,7 @@ def exit_quietly_on_signal() -> None:
     import sys
 
     def handler(signum, frame):
-        word, code = ("terminated (SIGTERM)", EXIT_TERMINATED) if signum == signal.SIGTERM \
-            else ("interrupted", EXIT_INTERRUPTED)
+        word, code = _stopped_by(signum)
         try:
             sys.stdout.flush()
         except Exception:  # noqa: BLE001 - a closed pipe: nothing more to say there
@@ -131,6 +132,4 @@ def how_stopped() -> tuple[str, int]:
     """``("interrupted", 130)`` for Ctrl-C, ``("terminated (SIGTERM)", 143)`` for SIGTERM: what the
     ``KeyboardInterrupt`` being handled (in an ``except`` block) was."""
     import sys
-    if isinstance(sys.exc_info()[1], Terminated):
-        return "terminated (SIGTERM)", EXIT_TERMINATED
-    return "interrupted", EXIT_INTERRUPTED
+    return _stopped_by(signal.SIGTERM if isinstance(sys.exc_info()[1], Terminated) else signal.SIGINT)

@@ -204,6 +204,12 @@ def _terminate_children(pids) -> None:
             pass
 
 
+def _started_since(before) -> tuple:
+    """Pids of this process's live multiprocessing children (a local cluster's workers) not in ``before``."""
+    import multiprocessing
+    return tuple(p.pid for p in multiprocessing.active_children() if p.pid not in before)
+
+
 def _worker_code_identity():
     from ._jobs import code_identity
     return code_identity()
@@ -243,8 +249,7 @@ def connect(address: str, *, timeout_s: float = 5.0, check_code: bool = True,
         # Ctrl-C blocked while it starts: its event-loop thread, and so every worker process its
         # nannies start (then, or later to replace a lost one), inherit the mask. A terminal's
         # Ctrl-C goes to the whole process group; this process handles it (closing the cluster)
-        import multiprocessing
-        before = {p.pid for p in multiprocessing.active_children()}
+        before = set(_started_since(()))
         try:  # a Ctrl-C held back while it starts is delivered as the mask is lifted: inside the try
             with _same_numeric_environment(), ctrl_c_blocked(resource_tracker=True):
                 local = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
@@ -252,7 +257,7 @@ def connect(address: str, *, timeout_s: float = 5.0, check_code: bool = True,
             client = distributed.Client(local, set_as_default=False)
         except BaseException as e:
             if isinstance(e, KeyboardInterrupt):  # end the workers first: a graceful close took 2.4-3.3 s
-                _terminate_children([p.pid for p in multiprocessing.active_children() if p.pid not in before])
+                _terminate_children(_started_since(before))
             if local is not None:
                 local.close()
             raise
@@ -275,8 +280,7 @@ def connect(address: str, *, timeout_s: float = 5.0, check_code: bool = True,
     except BaseException as e:
         fast = isinstance(e, KeyboardInterrupt)
         if fast and local is not None and not cluster.local_pids:
-            import multiprocessing
-            cluster.local_pids = tuple(p.pid for p in multiprocessing.active_children() if p.pid not in before)
+            cluster.local_pids = _started_since(before)
         cluster.close(fast=fast)
         raise
     return cluster

@@ -31,11 +31,7 @@ def _require_sim():
     """One-line error (exit 2) when the optional MuJoCo extra is missing."""
     from .._validate import InputError
     try:
-        import omegaturn.sim  # noqa: F401
-        from ..sim.model import mujoco_module
-        mujoco_module()  # imported here, with Ctrl-C held back meanwhile (its glfw probe starts a child)
-    except InputError:
-        raise
+        import omegaturn.sim  # noqa: F401 (imports mujoco with Ctrl-C held back: its glfw probe starts a child)
     except ImportError:
         raise InputError("mujoco: not installed; install the optional extra with "
                          "`pip install omegaturn[sim]` (or `pip install mujoco`)") from None
@@ -240,8 +236,7 @@ def run(args) -> int:
 
     for dest, name in OUTPUTS:  # every output path is checked before any physics runs
         if getattr(args, dest):
-            output_path(getattr(args, dest), flag="--" + name if len(name) > 1 else "-" + name,
-                        suffixes=OUTPUT_SUFFIXES[dest])
+            output_path(getattr(args, dest), flag="--" + name, suffixes=OUTPUT_SUFFIXES[dest])
     workers = check_workers(args)
     from ..schedule import is_schedule_file
     if is_schedule_file(args.gait):  # issue 13: open-loop trials of a schedule (commands._schedule)

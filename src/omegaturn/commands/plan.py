@@ -133,19 +133,19 @@ def _check_pile(args, robot) -> None:
     import math
 
     from .._validate import InputError
-    from ..planning.execute import mujoco_environment
+    from ..planning.execute import PILE_MARGIN_BL, mujoco_environment
     L = robot.body_length_m
     start = (args.start[0] * L, args.start[1] * L, math.radians(args.start[2]))
     try:
         mujoco_environment({"kind": "rockpile"}, start, robot, (args.goal[0] * L, args.goal[1] * L))
     except InputError:
         from ..sim.rockpile import MAX_ROCKS, RockPile, rock_counts
-        d = RockPile.__dataclass_fields__
-        fits = max(e / 100 for e in range(110, 2001) if sum(rock_counts(
-            d["rock_diameter_bl"].default, e / 100, d["layers"].default)) <= MAX_ROCKS)
-        raise InputError(f"--goal: the MuJoCo run's rock pile reaches 0.6 BL past start and goal, and more than "
-                         f"{MAX_ROCKS} rocks cannot be poured: keep both within {fits - 0.6:.1f} BL of the "
-                         f"origin") from None
+        pile = RockPile()  # the run's rocks: the default ones
+        fits = max(e / 100 for e in range(110, 2001)
+                   if sum(rock_counts(pile.rock_diameter_bl, e / 100, pile.layers)) <= MAX_ROCKS)
+        raise InputError(f"--goal: the MuJoCo run's rock pile reaches {PILE_MARGIN_BL:g} BL past start and goal, and "
+                         f"more than {MAX_ROCKS} rocks cannot be poured: keep both within "
+                         f"{fits - PILE_MARGIN_BL:.1f} BL of the origin") from None
 
 
 def _at_goal_already(args, *, force: bool = False) -> None:

@@ -347,6 +347,10 @@ class MujocoExecutor:
                 "wall_s": time.perf_counter() - self.wall0}
 
 
+#: How far past start and goal a plan's rock pile reaches (body lengths).
+PILE_MARGIN_BL = 0.6
+
+
 def mujoco_environment(env: dict, start, robot: Robot, goal=None) -> Environment:
     """The MuJoCo scene of a planner environment (``{"kind": "flat"}``, ``{"kind": "pegboard",
     "spacing_bl": S, "peg_diameter_m": D}`` or ``{"kind": "rockpile"}``), pegs out to 1.5 body
@@ -366,7 +370,7 @@ def mujoco_environment(env: dict, start, robot: Robot, goal=None) -> Environment
         return StartAt(FlatGround(), tuple(start))
     far = max(math.hypot(*start[:2]), 0.0 if goal is None else math.hypot(goal[0], goal[1]))
     if env["kind"] == "rockpile":
-        return RockPile(extent_bl=min(20.0, max(1.1, far / robot.body_length_m + 0.6)),
+        return RockPile(extent_bl=min(20.0, max(1.1, far / robot.body_length_m + PILE_MARGIN_BL)),
                         start=tuple(map(float, start)))
     return StartAt(PegBoard(spacing_bl=env["spacing_bl"], peg_diameter_m=env.get("peg_diameter_m", 0.025),
                             extent_bl=min(20.0, far / robot.body_length_m + 1.5)), tuple(start))

@@ -103,7 +103,7 @@ def channel_forward_gait(robot: Robot, width_m: float, medium: ForceLaw | None =
             u = (robot.lengths / 2)[:, None] * np.stack([np.cos(res.link_angle), np.sin(res.link_angle)], -1)
             pts = np.concatenate([res.link_centre - u, res.link_centre + u]).reshape(-1, 2)
             perp = -math.sin(ang) * pts[:, 0] + math.cos(ang) * pts[:, 1]
-            band = float(perp.max() - perp.min()) + float(robot.widths.max())  # each link's own length
+            band = float(perp.max() - perp.min()) + float(robot.widths.max())  # the widest link
             speed = math.hypot(d[0], d[1])
             if band <= width_m and (best is None or speed > best[1]):
                 best = (g, speed, {"k": k, "A_deg": a_deg, "band_m": band, "speed_bl_per_cycle":
@@ -355,26 +355,20 @@ def build_primitives(robot: Robot, medium: ForceLaw | None = None, solver: Solve
            "solver": solver}  # every field (refine, max_steps, ...): each can change a primitive
     kind = "omegaturn.planning.primitives"
     key = cache.key(kind, job)
-    found, result = cache.reuse(kind, key, warn=warn)
-    if found:
+    rebuilt = []
+
+    def verify(_, result):
         # the entry keeps each primitive's schedule (what the search for its turn found, seconds of
         # work) and its step; the links are simulated again (milliseconds) and the step compared
-        prims = [_from_dict(d, robot, medium, solver, step) for d in result]
-        bad = next((p.name for p, d in zip(prims, result) if not np.allclose(p.delta, d["delta"], rtol=0, atol=1e-9)), None)
-        if bad is None:
-            return prims
-        (warn or _cache_warning)(f"cache entry of the motion primitives: {bad} moves otherwise when simulated "
-                                 "again: recomputed")
+        rebuilt[:] = [_from_dict(d, robot, medium, solver, step) for d in result]
+        bad = next((p.name for p, d in zip(rebuilt, result) if not np.allclose(p.delta, d["delta"], rtol=0, atol=1e-9)),
+                   None)
+        return None if bad is None else f"of which {bad} moves otherwise when simulated again"
+    if cache.reuse(kind, key, warn=warn, verify=verify)[0]:
+        return rebuilt
     prims = _build(robot, medium, solver, **args)
     cache.store(kind, key, job, [_to_dict(p) for p in prims])
     return prims
-
-
-def _cache_warning(line: str) -> None:
-    import warnings
-
-    from .._jobs import CacheWarning
-    warnings.warn(line, CacheWarning, stacklevel=3)
 
 
 def _build(robot, medium, solver, *, turn_gait, forward_gait, angles_deg, forward_cycles, sweep_step_m,

@@ -10,7 +10,10 @@ own renderer where headless OpenGL works). The compliant controller is :mod:`ome
 (plain numpy, usable on a real robot).
 """
 
-try:  # with Ctrl-C held back: the import starts a child process (glfw's version probe; .model)
+# With Ctrl-C held back: the import starts a ``python -c`` child (the glfw package probing its
+# library's version), which a terminal's Ctrl-C in that instant made print a 6-23 line "Fatal
+# Python error" under the command's one line; the Ctrl-C reaches this process after the import.
+try:
     from .._jobs import ctrl_c_blocked as _blocked
     with _blocked():
         import mujoco as _mujoco  # noqa: F401

@@ -46,17 +46,10 @@ _DEG = math.pi / 180.0
 
 
 def mujoco_module():
-    """Import ``mujoco`` or fail with one line saying how to install it. The first import runs with
-    Ctrl-C blocked: it starts a ``python -c`` child (the ``glfw`` package probing its library's
-    version), which a terminal's Ctrl-C in that instant made print a 6-23 line "Fatal Python
-    error" under the command's one line; the Ctrl-C reaches this process after the import."""
-    import sys
-    if sys.modules.get("mujoco") is not None:
-        return sys.modules["mujoco"]
-    from .._jobs import ctrl_c_blocked
+    """Import ``mujoco`` or fail with one line saying how to install it (the package's first import
+    of it, with Ctrl-C held back, is in ``omegaturn/sim/__init__.py``, which runs before this)."""
     try:
-        with ctrl_c_blocked():
-            import mujoco
+        import mujoco
     except ImportError:  # pragma: no cover - exercised only without the extra
         raise InputError("mujoco: not installed; install the optional extra with "
                          "`pip install omegaturn[sim]` (or `pip install mujoco`)") from None

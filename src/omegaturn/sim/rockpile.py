@@ -283,20 +283,20 @@ def _pour_cached(env, body_length_m, seed):
                            f"at rest is under {REST_SPEED:g} m/s and {REST_SPIN:g} rad/s)")
                 break
     pos, quat = pos.copy(), quat.copy()
-    if not failure:
-        pos[~bed], quat[~bed] = d.xpos[ids], d.xquat[ids]
     if failure:
         failure = f"the rock pile of seed {seed} cannot be trusted: {failure}"
+    else:
+        pos[~bed], quat[~bed] = d.xpos[ids], d.xquat[ids]
     return SettledPile(verts=tuple(verts), pos=pos, quat=quat, bed=bed, pour_s=t, max_speed=speed,
                        max_spin=spin, failure=failure)
 
 
 def _pour_failure(d, t: float, texts) -> str:
     """Why the pour's state cannot be trusted (a MuJoCo warning, NaN or inf), or ""."""
+    from .stability import mujoco_warnings
     if d.warning.number.any():
-        import mujoco
-        names = [mujoco.mjtWarning(i).name for i in np.flatnonzero(d.warning.number)]
-        return f"MuJoCo warning {', '.join(names)} by t = {t:.1f} s of pouring" + (f" ({texts[0]})" if texts else "")
+        return (f"MuJoCo warning {', '.join(mujoco_warnings(d))} by t = {t:.1f} s of pouring"
+                + (f" ({texts[0]})" if texts else ""))
     if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
         return f"non-finite state (NaN or inf) by t = {t:.1f} s of pouring"
     return ""

@@ -55,6 +55,13 @@ def captured_mujoco_warnings():
         mujoco.set_mju_user_warning(previous)
 
 
+def mujoco_warnings(data) -> dict[str, int]:
+    """Non-zero MuJoCo warning counters of an MjData, by name (e.g. ``{"mjWARN_BADQACC": 1}``)."""
+    import mujoco
+    n = data.warning.number
+    return {mujoco.mjtWarning(i).name: int(n[i]) for i in np.flatnonzero(n)}
+
+
 class StabilityMonitor:
     """Watches one MjData for MuJoCo warnings, non-finite state and modules leaving the scene.
 
@@ -70,8 +77,6 @@ class StabilityMonitor:
 
     def __init__(self, model, data, body_ids, *, body_length_m: float, escape_bl: float, cycles: int,
                  failure: str = ""):
-        import mujoco
-        self._mujoco = mujoco
         self.data = data
         self.body_ids = np.asarray(body_ids, dtype=int)
         horizontal_m = escape_bl * (cycles + 1) * body_length_m
@@ -86,8 +91,7 @@ class StabilityMonitor:
 
     def warnings(self) -> dict[str, int]:
         """Non-zero MuJoCo warning counters so far, by name (e.g. ``{"mjWARN_BADQACC": 1}``)."""
-        n = self.data.warning.number
-        return {self._mujoco.mjtWarning(i).name: int(n[i]) for i in np.flatnonzero(n)}
+        return mujoco_warnings(self.data)
 
     def check(self, t: float) -> bool:
         """True while the state is trustworthy; otherwise sets :attr:`message` (one line).
