@@ -38,3 +38,14 @@ def sigint_raises():
 @pytest.fixture
 def examples_dir():
     return Path(__file__).resolve().parent.parent / "examples"
+
+
+def pytest_collection_modifyitems(config, items):
+    """Every test marked ``slow`` says why (``@pytest.mark.slow(reason="...")``): the mark moves it
+    from ``make test`` to ``make test-slow`` (CI runs both), so the reason is the review's evidence
+    that it belongs there (it starts other programs, fuzzes, or runs whole studies; see
+    docs/development.md)."""
+    bad = [item.nodeid for item in items
+           if (m := item.get_closest_marker("slow")) is not None and not str(m.kwargs.get("reason", "")).strip()]
+    if bad:
+        raise pytest.UsageError(f"marked slow without a reason: {', '.join(bad[:5])}")

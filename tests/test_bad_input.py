@@ -396,7 +396,10 @@ def _numeric_flags():
 NUMERIC_FLAGS = _numeric_flags()
 
 
-@pytest.mark.parametrize("value", ["abc", "nan", "1e400", "9" * 400])
+_MORE_FLAG_VALUES = pytest.mark.slow(reason="every numeric flag of every command again")
+
+
+@pytest.mark.parametrize("value", ["abc", *(pytest.param(v, marks=_MORE_FLAG_VALUES) for v in ("nan", "1e400", "9" * 400))])
 def test_a_bad_number_for_any_flag_is_one_line_naming_the_flag(capsys, value):
     """Through the command line, every number-reading flag of every command (no bare int or float
     type is left: tests/test_cli_simulate.py)."""

@@ -80,6 +80,7 @@ def _omega90(res):
     return next(r for r in res.rows if r.id == "amplitude/theta_max=90/omega").simulated_deg
 
 
+@pytest.mark.slow(reason="runs reproduce end to end twice")
 def test_an_edited_cached_number_is_not_published(tmp_path, first_run):
     cache, first = first_run
     truth = _omega90(first)
@@ -162,6 +163,7 @@ def _reproduce_cli(out, capsys):
     return rc, capsys.readouterr()
 
 
+@pytest.mark.slow(reason="runs reproduce end to end")
 def test_reproduce_never_overwrites_a_file_it_did_not_write(tmp_path, fixed_gaits, capsys):
     out = tmp_path / "report"
     out.mkdir()
@@ -193,6 +195,7 @@ _ENGINE_DIR_COMMANDS = {
 }
 
 
+@pytest.mark.slow(reason="runs the MuJoCo studies end to end")
 @pytest.mark.parametrize("command", sorted(_ENGINE_DIR_COMMANDS))
 def test_engine_commands_never_overwrite_a_file_they_did_not_write(tmp_path, capsys, command):
     pytest.importorskip("mujoco")

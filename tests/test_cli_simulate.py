@@ -20,6 +20,7 @@ def test_simulate_json_keys(capsys, examples_dir):
     assert abs(out["rotation_deg_per_cycle"]) > 45
 
 
+@pytest.mark.slow(reason="renders every picture and animation")
 def test_simulate_writes_pictures_and_results(tmp_path, examples_dir):
     frames, gif, res = tmp_path / "f.png", tmp_path / "a.gif", tmp_path / "r.npz"
     # 8 steps (resolved: 1.5 deg per step): the animation draws one frame per step, ~0.17 s each

@@ -49,6 +49,7 @@ def test_the_cache_name_follows_every_source_a_kernel_is_built_from(tmp_path):
     assert _compiled._digest(root) == base
 
 
+@pytest.mark.slow(reason="compiles the kernels again in subprocesses")
 def test_an_edited_helper_in_another_file_is_compiled_again(tmp_path):
     """``_coulomb_links._rel`` calls ``_compiled.rel`` (another file). With numba's own cache
     beside each file, the edit of ``rel`` below was not seen: the old machine code stayed in use

@@ -148,6 +148,7 @@ def test_cli_simulate_does_not_load_numba():
     assert cli == pytest.approx(np.degrees(xa[:, 2].sum() * 2 * np.pi / 64), abs=1e-9)
 
 
+@pytest.mark.slow(reason="simulates long jobs on both paths")
 def test_long_jobs_switch_to_the_compiled_kernel_with_the_same_numbers():
     # The twin's budget (NUMPY_LINKS_BUDGET time steps per process, here set to 5 one-gait solves of
     # 64 steps: the rule is the same for any budget, and the default's 64 twin solves cost seconds):

@@ -128,6 +128,7 @@ def test_cli_bad_optimizer_input_is_one_line(capsys):
         OptimizeSettings(n_screen=-1)
 
 
+@pytest.mark.slow(reason="optimizes in subprocesses with two thread counts")
 def test_optimum_does_not_depend_on_the_blas_thread_count(tmp_path):
     """The same seed and budget give the same optimum, to the last bit, whether OpenBLAS may use one
     thread or all cores (SLSQP's rounding would otherwise depend on the machine: omegaturn._threads).

@@ -29,7 +29,8 @@ def _why_not():
 
 WHY = _why_not()
 IN_CI = os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
-pytestmark = pytest.mark.skipif(bool(WHY) and not IN_CI, reason=f"browser tests need a browser: {WHY}")
+pytestmark = [pytest.mark.skipif(bool(WHY) and not IN_CI, reason=f"browser tests need a browser: {WHY}"),
+              pytest.mark.slow(reason="drives a real browser")]
 
 A_O = "A_o_deg (deg)"
 

@@ -51,6 +51,7 @@ def test_help_names_every_flag(capsys):
     assert "127.0.0.1" in out
 
 
+@pytest.mark.slow(reason="starts the explorer's server in a subprocess and interrupts it")
 def test_ctrl_c_stops_the_server_quietly(sigint_default):
     pytest.importorskip("panel")
     import os

@@ -42,6 +42,7 @@ def _wait(job, timeout_s=120):
     return seen
 
 
+@pytest.mark.slow(reason="runs an optimization through the job server")
 def test_optimize_from_current_gait_is_never_worse_and_reports_progress():
     s = ExplorerState()
     start = abs(s.snapshot.metrics["rotation_deg_per_cycle"])
@@ -155,6 +156,7 @@ def test_jobs_are_forked_from_a_warm_server():
     assert type(job._p).__name__ == "ForkServerProcess"
 
 
+@pytest.mark.slow(reason="kills and restarts the explorer's job server")
 def test_a_dead_server_is_replaced_and_jobs_spawn_meanwhile():
     """A fork server that died (killed, out of memory) leaves its ready file behind: the next job
     does not wait for a new server's warm-up (it is spawned), and later ones fork from the new one."""
@@ -183,6 +185,7 @@ def test_a_dead_server_is_replaced_and_jobs_spawn_meanwhile():
     assert job.result["kernel_signatures"] == 1
 
 
+@pytest.mark.slow(reason="kills the explorer and waits for its job to end")
 def test_a_job_ends_when_the_explorer_is_killed(tmp_path):
     """A job started while the fork server warms up is spawned (starting it never waits), one
     started after is forked from it; neither outlives the process that started them, even one

@@ -14,6 +14,7 @@ import json
 import tempfile
 from pathlib import Path
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -83,6 +84,7 @@ def _simulate_bytes(data: bytes, *, medium_table: bytes | None = None):
         _check(*_run(argv))
 
 
+@pytest.mark.slow(reason="fuzzes generated gait files")
 @FUZZ
 @given(key=st.one_of(st.sampled_from(KEYS), st.text(max_size=12)), value=_value_text)
 def test_random_json_values_in_a_gait_file(key, value):
@@ -109,6 +111,7 @@ _ops = st.lists(st.tuples(st.sampled_from(["flip", "insert", "delete", "repeat"]
                           st.integers(0, 10**6), st.integers(0, 10**6)), min_size=1, max_size=6)
 
 
+@pytest.mark.slow(reason="fuzzes generated gait files")
 @FUZZ
 @given(ops=_ops)
 def test_byte_mutations_of_a_gait_file(ops):
@@ -118,6 +121,7 @@ def test_byte_mutations_of_a_gait_file(ops):
 _TABLE = preset_table("plastic-6mm").read_bytes()
 
 
+@pytest.mark.slow(reason="fuzzes generated tables")
 @FUZZ
 @given(ops=_ops, bom=st.booleans())
 def test_byte_mutations_of_a_granular_table(ops, bom):

@@ -53,6 +53,7 @@ def _torque_off_last(emu, ids):
     assert last == {i: 0 for i in ids}
 
 
+@pytest.mark.slow(reason="runs the servo emulator in real time")
 def test_commands_received_equal_export_and_rate_holds():
     with BusEmulator(IDS, model_number=XL.model_number) as emu:
         r = _run(emu)
@@ -144,6 +145,7 @@ def test_watchdog_trip_disables_torque(what):
         _torque_off_last(emu, IDS)
 
 
+@pytest.mark.slow(reason="runs the servo emulator in real time")
 def test_schedule_run_sends_exactly_what_export_writes(tmp_path, capsys, monkeypatch):
     """``omegaturn run SCHEDULE --emulate``: the goal positions the emulated servos receive in the
     run phase are the ticks of ``omegaturn export SCHEDULE``'s trajectory, sample for sample
@@ -198,6 +200,7 @@ def test_schedule_cli_dry_run_refusals_and_robot_flag(tmp_path, capsys):
         assert err.startswith("omegaturn: error: ") and msg in err and err.count("\n") == 1, err
 
 
+@pytest.mark.slow(reason="runs the servo emulator in real time")
 def test_each_joint_runs_to_its_own_limit():
     """A robot whose smallest limit (70 deg, yaw joint 2) is below most of the turn's peaks (up to
     88.6 deg on yaw joint 4): the run sends the export unclipped (the old rule, every joint held to
@@ -222,6 +225,7 @@ def test_servo_position_limits_refuse_before_torque_on():
         assert emu.goal_log == [] and set(emu.torque_enabled().values()) == {0}
 
 
+@pytest.mark.slow(reason="runs the servo emulator in real time")
 def test_compliant_run_is_the_admittance_controller_on_measured_torques():
     ids = tuple(range(1, 9))                              # yaw layout: 8 servos
     control = AdmittanceSettings(compliant=True)
@@ -253,6 +257,7 @@ def test_cli_dry_run_prints_ticks_without_a_port(examples_dir, capsys):
     assert np.array_equal(np.array(rows)[:, 1:], expected)
 
 
+@pytest.mark.slow(reason="runs the servo emulator in real time")
 def test_cli_emulate_and_log(examples_dir, tmp_path, capsys):
     log = tmp_path / "run.json"
     # margins as in _run: a stall of this process must not trip the tick or the servos' watchdog
@@ -286,6 +291,7 @@ def test_cli_refusals(examples_dir, capsys, argv, msg):
     assert err.startswith("omegaturn: error: ") and msg in err and err.count("\n") == 1
 
 
+@pytest.mark.slow(reason="runs the servo emulator in real time in a subprocess")
 def test_cli_run_sigterm_is_143_and_disables_torque(examples_dir, tmp_path):
     """SIGTERM (a batch scheduler's time limit) during an emulated run: exit 143 as every command,
     with the torque disabled (it reported 130, "interrupted")."""

@@ -55,6 +55,7 @@ STOPS = {"ctrl-c": (signal.SIGINT, 130, "omegaturn: interrupted"),
          "sigterm": (signal.SIGTERM, 143, "omegaturn: terminated (SIGTERM)")}
 
 
+@pytest.mark.slow(reason="interrupts commands in subprocesses")
 @pytest.mark.parametrize("stop", sorted(STOPS))
 @pytest.mark.parametrize("name", sorted(COMMANDS))
 def test_ctrl_c_stops_within_2_s_with_one_line_and_no_worker_left(tmp_path, name, stop, sigint_default):
@@ -80,6 +81,7 @@ def test_ctrl_c_stops_within_2_s_with_one_line_and_no_worker_left(tmp_path, name
         json.loads(f.read_text())
 
 
+@pytest.mark.slow(reason="kills a command in a subprocess")
 def test_workers_exit_when_the_parent_is_killed(tmp_path):
     proc = _start(COMMANDS["reproduce"], tmp_path)
     workers = _wait_for_workers(proc)
@@ -94,6 +96,7 @@ def test_workers_exit_when_the_parent_is_killed(tmp_path):
     assert not left, f"workers still running {time.monotonic() - t0:.1f} s after the parent died"
 
 
+@pytest.mark.slow(reason="interrupts commands in subprocesses")
 @pytest.mark.parametrize("stop", sorted(STOPS))
 def test_a_stop_during_a_write_leaves_no_temporary_file(tmp_path, examples_dir, stop, sigint_default):
     """Python's default SIGTERM ends the process without clean-up: the animation's temporary file
@@ -113,6 +116,7 @@ def test_a_stop_during_a_write_leaves_no_temporary_file(tmp_path, examples_dir, 
     assert list(out.iterdir()) == []
 
 
+@pytest.mark.slow(reason="interrupts commands in subprocesses")
 def test_the_command_line_handles_ctrl_c_before_it_imports_anything_heavy(tmp_path, examples_dir, sigint_default):
     """What runs before ``main`` can turn Ctrl-C into one line is ``import omegaturn.cli``: it
     loads no numpy (``import omegaturn`` imported numpy and the solver, 0.15 s in which a Ctrl-C
@@ -195,6 +199,7 @@ def test_main_in_another_thread_after_an_interrupt_is_not_interrupted(monkeypatc
     capsys.readouterr()
 
 
+@pytest.mark.slow(reason="interrupts a subprocess")
 def test_ctrl_c_while_the_process_exits_is_its_one_line(tmp_path):
     """After the command's work, a Ctrl-C (here from an exit handler) ends the process at once with
     its one line and 130; it escaped into the interpreter's shutdown and killed the process by

@@ -75,6 +75,7 @@ def slow(job: Job):
     return job.x
 
 
+@pytest.mark.slow(reason="starts a Dask cluster")
 def test_results_and_progress_identical_to_the_pool(cluster):
     jobs = [Job(float(i) / 3, f"j{i}") for i in range(12)]
     seen = []
@@ -84,6 +85,7 @@ def test_results_and_progress_identical_to_the_pool(cluster):
     assert seen == [(k, 12) for k in range(1, 13)]  # every finished job, counted in the caller
 
 
+@pytest.mark.slow(reason="starts a Dask cluster")
 def test_quasistatic_tasks_identical_to_the_pool(cluster, tmp_path):
     from omegaturn.studies.tasks import TurnTask, run_tasks
     # a 4-joint robot: the same code path as the studies' 8 joints, a sixth of the optimizer's time
@@ -99,6 +101,7 @@ def test_quasistatic_tasks_identical_to_the_pool(cluster, tmp_path):
     assert len(list((tmp_path / "cache").iterdir())) == 1  # written here, by the client
 
 
+@pytest.mark.slow(reason="starts a Dask cluster")
 def test_mujoco_trials_identical_to_the_pool(cluster):
     sim = pytest.importorskip("omegaturn.sim")
     from omegaturn.io import load_gait
@@ -115,6 +118,7 @@ def test_mujoco_trials_identical_to_the_pool(cluster):
         assert np.array_equal(a.backbone, b.backbone) and np.array_equal(a.heading, b.heading)  # bit for bit
 
 
+@pytest.mark.slow(reason="starts a Dask cluster and kills a worker")
 def test_a_killed_worker_costs_a_retry_not_the_run(cluster, tmp_path):
     jobs = [Job(float(i), f"k{i}", marker=str(tmp_path / f"m{i}") if i == 2 else str(tmp_path / "never"))
             for i in range(4)]
@@ -126,6 +130,7 @@ def test_a_killed_worker_costs_a_retry_not_the_run(cluster, tmp_path):
     assert [r["label"] for r in res] == ["k0", "k1", "k2", "k3"]
 
 
+@pytest.mark.slow(reason="starts a Dask cluster")
 def test_a_job_that_raises_is_named_with_its_condition(cluster):
     jobs = [Job(float(i), f"cond{i}") for i in range(6)]
     with pytest.raises(JobError) as e:
@@ -152,6 +157,7 @@ def bad_input_on_three(job: Job):
 
 @pytest.mark.parametrize("fn, kind", [(not_converged_on_three, "NotConvergedError"),
                                       (bad_input_on_three, "InputError")])
+@pytest.mark.slow(reason="starts a Dask cluster")
 def test_the_package_own_errors_pass_through_as_from_the_pool(cluster, fn, kind):
     """Not converged and bad input arrive as themselves (the command line's exit 3 and 2), as from
     the local pool, with a note naming the job; not as a JobError (a traceback, exit 1)."""
@@ -171,6 +177,7 @@ def _pending(dask_scheduler):
                for k, ts in dask_scheduler.tasks.items())
 
 
+@pytest.mark.slow(reason="starts a Dask cluster")
 def test_ctrl_c_cancels_the_pending_jobs(cluster):
     def interrupt(done, total, note):
         raise KeyboardInterrupt
@@ -194,6 +201,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.slow(reason="waits for a connection timeout")
 def test_unreachable_scheduler_one_line_exit_2(tmp_path, capsys):
     addr = f"tcp://127.0.0.1:{_free_port()}"
     t0 = time.perf_counter()
@@ -231,6 +239,7 @@ def test_bad_scheduler_flags(tmp_path, capsys, argv, msg):
     assert err.startswith("omegaturn: error: ") and msg in err and err.count("\n") == 1
 
 
+@pytest.mark.slow(reason="starts a Dask cluster")
 def test_peg_map_on_the_cluster_matches_the_pool(cluster):
     pytest.importorskip("omegaturn.sim")
     from omegaturn.studies.peg_map import peg_map
@@ -280,6 +289,7 @@ def test_workers_with_other_library_versions_are_refused_by_name():
         _check_worker_code(_FakeClient(dict(mine, source_sha256="0" * 64)))
 
 
+@pytest.mark.slow(reason="starts a Dask cluster in a subprocess and interrupts it")
 def test_ctrl_c_with_a_local_cluster_is_one_line_within_2_s_and_no_worker_left(tmp_path, examples_dir,
                                                                               sigint_default):
     """A terminal's Ctrl-C goes to the whole process group, the local cluster's workers included:

@@ -51,6 +51,7 @@ def _dist_links_to_pegs(res, start, scene):
     return out
 
 
+@pytest.mark.slow(reason="plans and simulates a whole path")
 def test_plan_reaches_goal_and_simulation_confirms_it(prims):
     scene = _scene()
     goal = (START[0] + 2.5 * L, START[1] + 1.0 * L, None)
@@ -108,6 +109,7 @@ def test_enclosed_goal_is_unreachable(prims):
         plan_path((0.0, 0.0, 0.0), (3 * L, 0.0, None), prims, scene, ROBOT, workspace_pad_m=0.5 * L)
 
 
+@pytest.mark.slow(reason="plans through the CLI")
 def test_cli_plan_and_bad_start(tmp_path, capsys):
     out = tmp_path / "plan.json"
     base = ["plan", "--turn-angles-deg", "180", "--cache", str(tmp_path / "c"), "-o", str(out)]
@@ -154,6 +156,7 @@ def narrow_args(tmp_path_factory):
     return args + ["--cache", str(d / "cache")], d
 
 
+@pytest.mark.slow(reason="plans and simulates at three time resolutions")
 def test_pegboard_04_plan_clears_the_pegs(narrow_args, capsys):
     args, d = narrow_args
     out = d / "p04.json"
@@ -302,6 +305,7 @@ def test_plan_cli_picks_the_mujoco_forward_gait_only_with_mujoco(monkeypatch, ca
     assert seen[-1] != mujoco_forward_gait(ROBOT) and seen[-1].A == pytest.approx(math.radians(50))
 
 
+@pytest.mark.slow(reason="builds the motion primitives once per solver field")
 def test_the_primitives_cache_warns_about_a_damaged_entry_and_keys_every_solver_field(tmp_path):
     from omegaturn.planning import build_primitives
     from omegaturn.quasistatic import SolverSettings

@@ -82,6 +82,7 @@ def test_study_tasks_on_a_uniform_robot_are_the_tasks_without_one():
     assert t.key() != StudyConfig().task(n_joints=7, theta_max_deg=75.0).key()
 
 
+@pytest.mark.slow(reason="runs reproduce on a preset")
 def test_reproduce_on_a_preset_runs_every_task_on_it(tmp_path, monkeypatch, capsys):
     """reproduce --robot paper-16 (fake optimizations, no MuJoCo, no granular): every hard-ground
     task is paper-16's links at its condition, and the report's first line names the robot."""

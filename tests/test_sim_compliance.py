@@ -45,6 +45,7 @@ def test_compliance_reacts_to_pegs_and_is_deterministic():
     assert np.all(np.sign(a.tau_ext[k][a.tau_ext[k] != 0]) == -np.sign(a.torque[k][a.tau_ext[k] != 0]))
 
 
+@pytest.mark.slow(reason="runs the compliance study twice")
 def test_study_rows_ratios_and_cache(tmp_path, monkeypatch):
     kw = dict(spacings_bl=(0.4,), trials=1, cycles=1, rock_trials=1, workers=1, progress=False,
               cache_dir=tmp_path, settings=SimSettings(period_s=2.0))

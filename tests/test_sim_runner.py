@@ -86,6 +86,7 @@ def test_trial_records_contacts_and_torques():
     assert res.metrics()["stuck"] == bool(abs(res.per_cycle_rad[0]) < math.radians(SHORT.stuck_deg))
 
 
+@pytest.mark.slow(reason="simulates MuJoCo trials through the CLI with every output")
 def test_cli_json_and_outputs(tmp_path, examples_dir, capsys):
     gif = tmp_path / "a.gif"
     xml = tmp_path / "scene.xml"

@@ -123,6 +123,7 @@ def test_run_tasks_uses_the_cache(tmp_path, monkeypatch):
     assert len(calls) == 2  # all cached
 
 
+@pytest.mark.slow(reason="runs reproduce end to end")
 def test_reproduce_report_files(tmp_path, monkeypatch):
     """The whole reproduce -> report path with fake optimizations (fast): every file, every row."""
     import json

@@ -102,6 +102,7 @@ def test_cli_turn_writes_a_verified_schedule(tmp_path, capsys):
     assert not (tmp_path / "z.json").exists()
 
 
+@pytest.mark.slow(reason="runs a closed-loop turn in MuJoCo")
 def test_cli_turn_closed_loop_in_mujoco(tmp_path, capsys):
     """Closing the loop on MuJoCo's measured heading, cycle by cycle: within the issue's 5 deg (the
     open-loop error of this 10 deg turn planned on the quasi-static model is -2.2 deg)."""
