@@ -23,14 +23,15 @@ def test_simulate_json_keys(capsys, examples_dir):
 @pytest.mark.slow(reason="renders every picture and animation")
 def test_simulate_writes_pictures_and_results(tmp_path, examples_dir):
     frames, gif, res = tmp_path / "f.png", tmp_path / "a.gif", tmp_path / "r.npz"
-    # 8 steps (resolved: 1.5 deg per step): the animation draws one frame per step, ~0.17 s each
+    # 8 steps are refined to 16 (at 8 a joint moves 34.4 deg per step, over max_step_joint's 30):
+    # the animation draws one frame per step, ~0.17 s each
     assert main(["simulate", str(examples_dir / "offset_turn.json"), "--steps", "8", "--frames", str(frames),
                  "--animate", str(gif), "--save", str(res)]) == 0
     assert frames.read_bytes()[:4] == b"\x89PNG"
     assert gif.read_bytes()[:3] == b"GIF"
     import numpy as np
     z = np.load(res)
-    assert z["link_centre"].shape == (9, 9, 2)  # steps + 1 samples, 9 links
+    assert z["link_centre"].shape == (17, 9, 2)  # steps + 1 samples, 9 links
 
 
 def test_gaits_lists_every_template(capsys):

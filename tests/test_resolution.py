@@ -3,7 +3,8 @@
 silently).
 
 :func:`omegaturn.quasistatic.simulate` doubles ``n_steps`` until the body turns at most
-``SolverSettings.max_step_turn`` (10 deg) in one step. A 48-joint omega turn shows the problem
+``SolverSettings.max_step_turn`` (10 deg) and no joint moves more than
+``SolverSettings.max_step_joint`` (30 deg) in one step. A 48-joint omega turn shows the problem
 quickly: it turns 468.5 deg per cycle, 25.8 deg in its fastest step at 64 steps.
 """
 
@@ -60,3 +61,40 @@ def test_examples_keep_the_default_64_steps(name, examples_dir):
     res = simulate(*load_gait(examples_dir / f"{name}.json"))
     assert res.resolved and res.solver.n_steps == 64
     assert np.degrees(res.max_step_turn_rad) < 4.5
+
+
+def test_a_coarse_step_where_the_body_does_not_turn_is_refined_or_reported(examples_dir):
+    # The body's rotation alone cannot see this: the example serpenoid does not turn, and at 4
+    # steps per cycle its joints move 49.5 deg per step and it moves 20 % less than at 1024 steps
+    # (measured: -20.16 %). SolverSettings.max_step_joint (30 deg) refines it to 8 steps
+    # (26.8 deg per step), within 1 % of the fine limit (measured +0.66 %).
+    from omegaturn.io import load_gait
+    gait, robot = load_gait(examples_dir / "serpenoid.json")
+    fine = simulate(gait, robot, solver=SolverSettings(n_steps=1024, refine=False)).displacement_m_per_cycle
+    coarse = simulate(gait, robot, solver=SolverSettings(n_steps=4, refine=False))
+    assert coarse.converged and not coarse.resolved
+    assert "a joint moves 49.5 deg in one of the 4 time steps" in coarse.message, coarse.message
+    assert coarse.metrics()["max_step_joint_deg"] == pytest.approx(49.5, abs=0.05)
+    assert abs(coarse.displacement_m_per_cycle / fine - 1) > 0.15
+    auto = simulate(gait, robot, solver=SolverSettings(n_steps=4))
+    assert auto.resolved and auto.solver.n_steps == 8 and auto.message == "converged"
+    assert np.degrees(auto.max_step_joint_rad) <= 30.0
+    assert abs(auto.displacement_m_per_cycle / fine - 1) < 0.01
+
+
+def test_a_schedule_is_held_to_the_same_joint_step():
+    from omegaturn.gaits import Serpenoid
+    from omegaturn.schedule import Schedule, Segment, simulate_schedule
+    sched = Schedule((Segment(Serpenoid(8, k=1.5, A=0.9), 2),))
+    coarse = simulate_schedule(sched, solver=SolverSettings(n_steps=4, refine=False))
+    assert coarse.converged and not coarse.resolved and "a joint moves" in coarse.message
+    assert coarse.metrics()["max_step_joint_deg"] > 30.0
+    auto = simulate_schedule(sched, solver=SolverSettings(n_steps=4))
+    assert auto.resolved and auto.steps_per_cycle >= 8 and np.degrees(auto.max_step_joint_rad) <= 30.0
+
+
+@pytest.mark.parametrize("value", [0.0, -1.0, 7.0, float("nan"), "30"])
+def test_max_step_joint_outside_its_range_is_one_line(value):
+    from omegaturn._validate import InputError
+    with pytest.raises(InputError, match=r"^max_step_joint"):
+        SolverSettings(max_step_joint=value)

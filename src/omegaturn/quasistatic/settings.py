@@ -38,9 +38,16 @@ class SolverSettings:
         midpoint rule's error grows like the square of the turn per step: 26 deg per step (a
         48-joint omega turn at 64 steps) is 0.26 deg off per cycle, 6.5 deg per step 0.002 deg;
         the example gaits turn at most 4.3 deg per step at 64 steps.
+    max_step_joint : float
+        Largest change of any joint angle in one time step (rad) for a resolved result; default 30
+        deg. The rotation alone does not show a coarse step where the body does not turn: the
+        example serpenoid at 4 steps per cycle (49.5 deg of joint motion per step) moves 20 % less
+        than at 1024, at 8 steps (26.8 deg) 0.7 % more, at 16 (13.4 deg) 0.9 % less; the example
+        offset turn at 8 steps (34.4 deg) 1.2 % less, at 16 (17.2 deg) 1.2 % more; the example
+        omega turn moves 12.7 deg per step at the default 64.
     refine : bool
         Let :func:`~omegaturn.quasistatic.simulate` double ``n_steps`` (up to ``max_steps``) until
-        ``max_step_turn`` holds; when False, or at ``max_steps``, a coarser result is returned
+        ``max_step_turn`` and ``max_step_joint`` hold; when False, or at ``max_steps``, a coarser result is returned
         marked ``resolved = False`` with a message.
     max_steps : int
         Upper limit of the refinement.
@@ -78,6 +85,7 @@ class SolverSettings:
     frame: str = "mean"
     backend: str = "auto"
     max_step_turn: float = math.radians(10.0)
+    max_step_joint: float = math.radians(30.0)
     refine: bool = True
     max_steps: int = 4096
 
@@ -94,10 +102,32 @@ class SolverSettings:
         check_choice("backend", self.backend, ("auto", "numpy", "compiled", "exact"))
         object.__setattr__(self, "max_step_turn",
                            check_real("max_step_turn", self.max_step_turn, 0.0, math.pi, lo_open=True))
+        object.__setattr__(self, "max_step_joint",
+                           check_real("max_step_joint", self.max_step_joint, 0.0, 2 * math.pi, lo_open=True))
         if not isinstance(self.refine, bool):
             raise InputError("refine: must be true or false")
         object.__setattr__(self, "max_steps", check_int("max_steps", self.max_steps, 4, 100000))
 
+    def under_resolved(self, turn: float, joint: float, n_steps: int) -> str | None:
+        """Why a converged result at ``n_steps`` per cycle is too coarse (the body turns more than
+        ``max_step_turn``, or a joint moves more than ``max_step_joint``, in one step), or None.
+
+        Parameters
+        ----------
+        turn : float
+            Largest body rotation in one time step (rad).
+        joint : float
+            Largest change of a joint angle in one time step (rad).
+        n_steps : int
+            Time steps per cycle of the result.
+        """
+        if turn > self.max_step_turn:
+            return (f"the body turns {math.degrees(turn):.1f} deg in one of the {n_steps} time steps per "
+                    f"cycle (limit {math.degrees(self.max_step_turn):.1f} deg)")
+        if joint > self.max_step_joint:
+            return (f"a joint moves {math.degrees(joint):.1f} deg in one of the {n_steps} time steps per "
+                    f"cycle (limit {math.degrees(self.max_step_joint):.1f} deg)")
+        return None
 
 def schedule_of(stages, tol, max_iter):
     """The smoothing-stage schedule shared by every solver path (numpy and compiled).

@@ -215,9 +215,12 @@ class SimulationResult:
     displacement_m_per_cycle : float
         Mean centre-of-mass displacement per cycle (m).
     resolved : bool
-        False when the body turns more than ``solver.max_step_turn`` in one time step.
+        False when the body turns more than ``solver.max_step_turn``, or a joint moves more than
+        ``solver.max_step_joint``, in one time step.
     max_step_turn_rad : float
         Largest body rotation in one time step (rad).
+    max_step_joint_rad : float
+        Largest change of a joint angle in one time step (rad).
     """
 
     gait: Gait
@@ -240,6 +243,7 @@ class SimulationResult:
     displacement_m_per_cycle: float = field(repr=False, default=float("nan"))
     resolved: bool = True
     max_step_turn_rad: float = float("nan")
+    max_step_joint_rad: float = float("nan")
 
     @property
     def settings(self) -> SolverSettings:
@@ -286,6 +290,7 @@ class SimulationResult:
             "message": self.message,
             "resolved": bool(self.resolved),
             "max_step_turn_deg": float(np.degrees(self.max_step_turn_rad)),
+            "max_step_joint_deg": float(np.degrees(self.max_step_joint_rad)),
             "self_collision": self.self_collision,
             "min_clearance_m": float(np.min(self.clearance)),
             "max_abs_joint_deg": self.max_abs_joint_deg,
@@ -360,15 +365,29 @@ def _solve_resolved(gait, robot, law, solver):
     """Body velocities of one cycle at ``solver.n_steps``, doubled until the body turns at most
     ``solver.max_step_turn`` per step (when ``solver.refine``, up to ``solver.max_steps``).
 
-    Returns ``(BodyVelocity, solver actually used, max turn per step (rad))``."""
+    Returns ``(BodyVelocity, solver actually used, max turn per step (rad), max joint motion per
+    step (rad))``."""
     while True:
         tau_mid = phase_grid(solver.n_steps, midpoints=True)
         bv, _ = cycle_twists(*gait.angles_and_rates(tau_mid), robot, law, solver, gait.support(tau_mid))
         turn = float(np.max(np.abs(bv.xi[:, 2]))) * 2 * np.pi / solver.n_steps
-        if (not bv.converged.all() or not np.isfinite(turn) or turn <= solver.max_step_turn
+        joint = max_joint_step(gait.angles(np.arange(solver.n_steps + 1) * (2 * np.pi / solver.n_steps)))
+        if (not bv.converged.all() or not np.isfinite(turn) or solver.under_resolved(turn, joint, solver.n_steps) is None
                 or not solver.refine or 2 * solver.n_steps > solver.max_steps):
-            return bv, solver, turn
+            return bv, solver, turn, joint
         solver = replace(solver, n_steps=2 * solver.n_steps)
+
+
+def max_joint_step(theta) -> float:
+    """Largest change of a joint angle between consecutive samples (rad).
+
+    Parameters
+    ----------
+    theta : ndarray, shape (K+1, N)
+        Joint angles at the ends of ``K`` time steps.
+    """
+    theta = np.asarray(theta, dtype=float)
+    return float(np.max(np.abs(np.diff(theta, axis=0)))) if theta.shape[0] > 1 and theta.size else 0.0
 
 
 def _world_motion(gait, robot, solver, xi, cycles):
@@ -408,15 +427,13 @@ def _world_motion(gait, robot, solver, xi, cycles):
     return tau, theta, link_angle, link_centre, com, heading, clearance
 
 
-def _message(bv, solver, resolved, turn):
+def _message(bv, solver, coarse):
     n_bad = int((~bv.converged).sum())
     if n_bad:
         return (f"force balance did not converge at {n_bad} of {solver.n_steps} time steps "
                 f"(max relative residual {float(np.max(bv.residual)):.2e} > tol {solver.tol:g})")
-    if not resolved:
-        return (f"converged but under-resolved: the body turns {np.degrees(turn):.1f} deg in one of "
-                f"the {solver.n_steps} time steps (limit {np.degrees(solver.max_step_turn):.1f} deg); "
-                f"raise n_steps")
+    if coarse is not None:
+        return f"converged but under-resolved: {coarse}; raise n_steps"
     return "converged"
 
 
@@ -464,8 +481,8 @@ def simulate(gait: Gait, robot: Robot | None = None, medium: ForceLaw | None = N
         raise InputError(f"joints: gait has {gait.n_joints} joints but the robot has {robot.n_joints}")
     law = Coulomb() if medium is None else medium
     cycles = check_int("cycles", cycles, 1, 10000)
-    bv, solver, turn = _solve_resolved(gait, robot, law, solver)
-    resolved = bool(turn <= solver.max_step_turn)
+    bv, solver, turn, joint = _solve_resolved(gait, robot, law, solver)
+    coarse = solver.under_resolved(turn, joint, solver.n_steps)
     tau, theta, link_angle, link_centre, com, heading, clearance = _world_motion(
         gait, robot, solver, bv.xi, cycles)
     T = solver.n_steps
@@ -473,7 +490,7 @@ def simulate(gait: Gait, robot: Robot | None = None, medium: ForceLaw | None = N
                             tau=tau, theta=theta, link_angle=link_angle, link_centre=link_centre,
                             com=com, heading=heading, xi=bv.xi, residual=bv.residual,
                             clearance=clearance, converged=bool(bv.converged.all()),
-                            message=_message(bv, solver, resolved, turn),
+                            message=_message(bv, solver, coarse),
                             rotation_rad_per_cycle=float(heading[T] - heading[0]),
                             displacement_m_per_cycle=float(np.hypot(*(com[T] - com[0]))),  # no underflow of tiny squares
-                            resolved=resolved, max_step_turn_rad=turn)
+                            resolved=coarse is None, max_step_turn_rad=turn, max_step_joint_rad=joint)

@@ -21,6 +21,7 @@ import numpy as np
 from .._validate import InputError
 from ..media import Coulomb, ForceLaw
 from ..quasistatic import SolverSettings, compose_steps, cycle_twists, se2_compose, se2_exp_steps, se2_inverse
+from ..quasistatic.simulation import max_joint_step
 from ..robot import Robot, chain_kinematics, joint_limit_margin, mean_frame, self_collision_clearance
 from .segments import Schedule
 
@@ -67,13 +68,16 @@ class ScheduleResult:
     converged : bool
         Every time step's force balance converged.
     resolved : bool
-        The body turns at most ``solver.max_step_turn`` in one step.
+        The body turns at most ``solver.max_step_turn``, and no joint moves more than
+        ``solver.max_step_joint``, in one step.
     message : str
         "converged", or why not (one line).
     steps_per_cycle : int
         Phase steps per cycle used.
     max_step_turn_rad : float
         Largest body rotation in one step (rad).
+    max_step_joint_rad : float
+        Largest change of a joint angle in one step (rad).
     """
 
     schedule: Schedule
@@ -95,6 +99,7 @@ class ScheduleResult:
     message: str
     steps_per_cycle: int
     max_step_turn_rad: float
+    max_step_joint_rad: float = float("nan")
 
     @property
     def heading_change_rad(self) -> float:
@@ -140,6 +145,7 @@ class ScheduleResult:
             "converged": bool(ok), "resolved": bool(self.resolved), "message": self.message,
             "steps_per_cycle": int(self.steps_per_cycle),
             "max_step_turn_deg": math.degrees(self.max_step_turn_rad),
+            "max_step_joint_deg": math.degrees(self.max_step_joint_rad),
             "min_clearance_m": float(np.min(self.clearance)),
             "self_collision": bool(np.min(self.clearance) < 0),
             "max_abs_joint_deg": float(np.degrees(np.max(np.abs(self.theta)))),
@@ -211,14 +217,15 @@ def simulate_schedule(schedule: Schedule, robot: Robot | None = None, medium: Fo
     while True:
         bv, K, h = _twists(schedule, robot, law, solver, n)
         turn = float(np.max(np.abs(bv.xi[:, 2]))) * h
-        if (not bv.converged.all() or not np.isfinite(turn) or turn <= solver.max_step_turn
+        s = h * np.arange(K + 1)
+        s[-1] = schedule.total_phase
+        theta = schedule.angles(s)
+        joint = max_joint_step(theta)
+        if (not bv.converged.all() or not np.isfinite(turn) or solver.under_resolved(turn, joint, n) is None
                 or not solver.refine or 2 * n > solver.max_steps):
             break
         n *= 2
     poses = compose_steps(se2_exp_steps(bv.xi, h))  # (K+1, 3) mean frame in the world
-    s = h * np.arange(K + 1)
-    s[-1] = schedule.total_phase
-    theta = schedule.angles(s)
     kin = chain_kinematics(theta, robot)
     com_s, mean_s, _, _ = mean_frame(kin, robot)
     frame = np.concatenate([com_s, mean_s[:, None]], -1)
@@ -234,20 +241,21 @@ def simulate_schedule(schedule: Schedule, robot: Robot | None = None, medium: Fo
     span_k = schedule.span_index(s)
     kinds = np.array([sp.kind == "transition" for sp in spans])
     n_bad = int((~bv.converged).sum())
-    resolved = bool(turn <= solver.max_step_turn)
+    coarse = solver.under_resolved(turn, joint, n)
+    resolved = coarse is None
     if n_bad:
         message = (f"force balance did not converge at {n_bad} of {K} time steps (max relative residual "
                    f"{float(np.max(bv.residual)):.2e} > tol {solver.tol:g})")
     elif not resolved:
-        message = (f"converged but under-resolved: the body turns {math.degrees(turn):.1f} deg in one step "
-                   f"at {n} steps per cycle (limit {math.degrees(solver.max_step_turn):.1f} deg)")
+        message = f"converged but under-resolved: {coarse}"
     else:
         message = "converged"
     return ScheduleResult(schedule=schedule, robot=robot, medium=law, solver=replace(solver, n_steps=n),
                           s=s, theta=theta, link_angle=link_angle, link_centre=link_centre, com=com,
                           heading=heading, segment=schedule.segment_index(s), transition=kinds[span_k],
                           clearance=clearance, residual=bv.residual, converged=n_bad == 0,
-                          resolved=resolved, message=message, steps_per_cycle=n, max_step_turn_rad=turn)
+                          resolved=resolved, message=message, steps_per_cycle=n, max_step_turn_rad=turn,
+                          max_step_joint_rad=joint)
 
 
 def swept_area(link_centre, link_angle, robot: Robot, *, cell_m: float | None = None) -> float:
