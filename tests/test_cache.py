@@ -25,12 +25,11 @@ GAIT = TwoWave.example().to_file_dict()
 
 
 def real_row(task):
-    """What run_task returns, for a fixed gait instead of an optimized one (real simulation)."""
+    """What run_task returns, for a fixed gait instead of an optimized one (real simulation and
+    margins: tasks.row_numbers, as run_task)."""
     gait, robot = gait_from_dict(GAIT, robot=task.robot)
-    rot = simulate(gait, robot).rotation_deg_per_cycle
     return {"task": asdict(task), "key": task.key(), "feasible": True, "optimizer_converged": True,
-            "message": "fixed gait", "rotation_deg": rot, "abs_rotation_deg": abs(rot), "converged": True,
-            "gait": GAIT, "seconds": 0.0}
+            "message": "fixed gait", **tasks_mod.row_numbers(task, gait, robot), "gait": GAIT, "seconds": 0.0}
 
 
 @pytest.fixture
@@ -100,6 +99,33 @@ def test_an_edited_cached_number_is_not_published(tmp_path, first_run):
     write_report(res, tmp_path / "report")
     assert "150.0" not in (tmp_path / "report" / "results.json").read_text()
     assert res.warnings == tuple(warned)
+
+
+@pytest.mark.parametrize("field, value, needle", [
+    (("displacement_bl",), 9.99, "says displacement_bl 9.99"),
+    (("margins", "self_collision_clearance_m"), 5.0, "says margins.self_collision_clearance_m 5.0"),
+    (("margins", "joint_limit_margin_deg"), 77.0, "says margins.joint_limit_margin_deg 77.0"),
+    (("max_abs_joint_deg",), 12.0, "says max_abs_joint_deg 12.0"),
+])
+def test_a_consistent_lie_in_any_number_of_a_row_is_caught(first_run, field, value, needle):
+    # Every number of a reused row is its gait's (simulated again, its margins checked again), not
+    # only the rotation: each edited with its digest written again was published before.
+    cache, first = first_run
+    for f in _entries(cache):
+        e = json.loads(f.read_text())
+        r = e["result"]
+        if _is_omega90(r["task"]):
+            truth = (r[field[0]] if len(field) == 1 else r[field[0]][field[1]])
+            (r if len(field) == 1 else r[field[0]])[field[-1]] = value
+            e["digest"] = hashlib.sha256(json.dumps(r, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+            f.write_text(json.dumps(e))
+    warned = []
+    _run(cache, warned)
+    assert len(warned) == 1 and needle in warned[0], warned
+    # the recomputed row replaced the entry (the report is built from the rows)
+    fixed = next(json.loads(f.read_text())["result"] for f in _entries(cache)
+                 if _is_omega90(json.loads(f.read_text())["result"]["task"]))
+    assert (fixed[field[0]] if len(field) == 1 else fixed[field[0]][field[1]]) == pytest.approx(truth, abs=1e-9)
 
 
 def test_a_consistent_lie_is_caught_by_simulating_the_gait_again(first_run):
@@ -347,3 +373,28 @@ def test_engine_commands_say_a_damaged_trial_entry_in_one_warning_line(tmp_path,
     err = capsys.readouterr().err
     assert err == f"omegaturn: warning: cache entry '{entry.name}' not valid JSON: recomputed\n", err
     assert json.loads((tmp_path / "m" / "compliance_map.json").read_text())["maps"] == first
+
+
+def _doubled(x):
+    return 2 * x
+
+
+@pytest.mark.parametrize("holder", ["link", "folder"])
+def test_an_entry_name_held_by_a_link_or_a_folder_is_left_alone(tmp_path, holder):
+    # A symbolic link at an entry's name was written through (the user's file it points to
+    # replaced by the entry); a folder there made every run fail after its work, with exit 2.
+    from omegaturn._jobs import Cache, run_jobs
+    cache = Cache(tmp_path / "c")
+    assert run_jobs(_doubled, [21], workers=1, cache=cache, kind="t") == [42]
+    (entry,) = (tmp_path / "c").iterdir()
+    entry.unlink()
+    user = tmp_path / "notes.txt"
+    user.write_text("my notes")
+    entry.symlink_to(user) if holder == "link" else entry.mkdir()
+    warned = []
+    assert run_jobs(_doubled, [21], workers=1, cache=cache, kind="t", warn=warned.append) == [42]
+    assert user.read_text() == "my notes"
+    assert entry.is_symlink() if holder == "link" else (entry.is_dir() and not any(entry.iterdir()))
+    what = "a symbolic link" if holder == "link" else "a folder"
+    assert warned == [f"cache entry {entry.name!r} is {what}, not written by this cache (left alone, the result "
+                      f"not stored): recomputed"], warned

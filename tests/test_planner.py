@@ -334,6 +334,16 @@ def test_the_primitives_cache_warns_about_a_damaged_entry_and_keys_every_solver_
     third = build_primitives(Robot(), warn=warned.append, **kw)
     assert len(warned) == 2 and "moves otherwise when simulated again: recomputed" in warned[1], warned
     assert np.allclose([p.delta for p in third], [p.delta for p in first], rtol=0, atol=1e-12)
+    # a turn's label (its name and nominal angle, which plan.json reports) edited to the other
+    # direction, with a digest made to match: the simulated turn disagrees, so it is recomputed
+    d = json.loads(entry.read_text())
+    turn = next(r for r in d["result"] if r["name"] == "turn +90")
+    turn["name"], turn["turn_deg"] = "turn -90", -90.0
+    d["digest"] = digest(d["result"])
+    entry.write_text(json.dumps(d))
+    fourth = build_primitives(Robot(), warn=warned.append, **kw)
+    assert len(warned) == 3 and "turn -90 turns otherwise than its label says: recomputed" in warned[2], warned
+    assert [(p.name, p.turn_deg) for p in fourth] == [(p.name, p.turn_deg) for p in first]
 
 
 def test_cli_plan_with_an_unstable_mujoco_run_prints_no_errors_and_exits_3(tmp_path, capsys, monkeypatch,

@@ -81,6 +81,18 @@ def test_atlas_knob_is_monotone_and_cached(tmp_path):
     assert "optimize_two_wave" in c.optimizer["function"]
     a2 = build_atlas(ROBOT, optimizer=opt, scales=scales, kinds=("omega",), cache=tmp_path)
     assert a2 == a1 and len(list(tmp_path.glob("*.json"))) == 1
+    # A consistent lie (a number edited and the digest written again) is caught: the curves are
+    # simulated again from their stored gaits on reuse, and the entry recomputed (one line).
+    import hashlib
+    entry_file = next(tmp_path.glob("*.json"))
+    e = json.loads(entry_file.read_text())
+    e["result"]["curves"]["omega"]["min_clearance_m"][-1] = 0.5
+    e["digest"] = hashlib.sha256(json.dumps(e["result"], sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+    entry_file.write_text(json.dumps(e))
+    warned = []
+    a3 = build_atlas(ROBOT, optimizer=opt, scales=scales, kinds=("omega",), cache=tmp_path, warn=warned.append)
+    assert len(warned) == 1 and "omega curve's min_clearance_m differs" in warned[0], warned
+    assert a3.omega.min_clearance_m == c.min_clearance_m and a3.omega.gait_file == c.gait_file  # recomputed
     p = tmp_path / "atlas.json"
     a1.save(p)
     assert load_atlas(p) == a1

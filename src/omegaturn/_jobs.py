@@ -50,7 +50,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from ._validate import check_int, show
+from ._validate import InputError, check_int, show
 
 __all__ = ["run_jobs", "default_workers", "Cache", "CacheWarning", "canonical", "code_identity", "digest"]
 
@@ -205,6 +205,9 @@ class Cache:
         """``(found, result, problem)``: found False with problem None when there is no entry;
         found False with a one-phrase problem when the entry is unusable."""
         p = self.path(kind, key)
+        held = self._held(p)
+        if held is not None:
+            return False, None, f"is {held}, not written by this cache (left alone, the result not stored)"
         try:
             text = p.read_text(encoding="utf-8")
         except FileNotFoundError:
@@ -240,13 +243,49 @@ class Cache:
         """
         return _reuse(self, kind, key, None, verify, warn)
 
-    def store(self, kind: str, key: str, job, result) -> None:
+    @staticmethod
+    def _held(p: Path) -> str | None:
+        """What holds an entry's name that this cache never writes (a symbolic link, a folder,
+        another special file), or None (a regular file, or nothing)."""
+        if p.is_symlink():
+            return "a symbolic link"
+        if p.is_dir():
+            return "a folder"
+        return "not a regular file" if p.exists() and not p.is_file() else None
+
+    def store(self, kind: str, key: str, job, result, *, warn: Callable[[str], None] | None = None) -> bool:
         """Write one entry atomically (temporary file + rename; the folder is checked and created
-        by the write)."""
+        by the write); True when written. An entry's name held by something this cache did not
+        write, a symbolic link (whose target a write would replace: a user's file) or a folder, is
+        left alone and the result not stored (:meth:`load` said so, in the one line about that
+        entry); an entry that cannot be written gets one ``warn`` line (default
+        :class:`CacheWarning`), the result not stored. The run goes on.
+
+        Parameters
+        ----------
+        kind, key : str
+            As for :meth:`load`.
+        job
+            The job (stored with the entry, canonical JSON).
+        result
+            JSON-ready result.
+        warn : callable, optional
+            ``warn(line)``.
+        """
         from ._fsio import write_text
+        p = self.path(kind, key)
+        if self._held(p) is not None:
+            return False
         entry = {"format": self.FORMAT, "kind": kind, "key": key, "code": self.code, "job": canonical(job),
                  "digest": digest(result), "result": result}
-        write_text(self.path(kind, key), json.dumps(entry, indent=1, allow_nan=True), name="cache")
+        try:
+            write_text(p, json.dumps(entry, indent=1, allow_nan=True), name="cache")
+        except InputError as e:
+            if not self.directory.is_dir():  # the folder itself: the caller's output error
+                raise
+            (warn or _default_warn)(f"cache entry {show(p.name)} not stored ({e})")
+            return False
+        return True
 
 
 def as_cache(cache) -> Cache | None:
@@ -434,8 +473,8 @@ def run_jobs(fn: Callable, jobs: Sequence, *, workers: int | None = None,
     elif scheduler is None:
         workers = default_workers()
     run = _Run(jobs, progress=progress or None,  # False (old "no bar" spelling) means none
-               cache=as_cache(cache), kind=kind or f"{fn.__module__}.{fn.__qualname__}")
-    todo = run.reuse(verify, warn or _default_warn)
+               cache=as_cache(cache), kind=kind or f"{fn.__module__}.{fn.__qualname__}", warn=warn or _default_warn)
+    todo = run.reuse(verify, run.warn)
     if workers == 1 or (len(todo) <= 1 and scheduler is None) or not todo:
         for i, job in todo:
             run.finished(i, fn(job))
@@ -459,8 +498,8 @@ class _Run:
     """The bookkeeping of one :func:`run_jobs` call: keys, cache reuse, results in job order,
     progress. Lives in the calling process only (workers see just ``fn`` and their job)."""
 
-    def __init__(self, jobs, *, progress, cache, kind):
-        self.jobs, self.progress, self.cache, self.kind = jobs, progress, cache, kind
+    def __init__(self, jobs, *, progress, cache, kind, warn):
+        self.jobs, self.progress, self.cache, self.kind, self.warn = jobs, progress, cache, kind, warn
         self.out: list = [None] * len(jobs)
         self.done = 0
         self.keys, self.first, self.followers = _group(jobs, cache, kind)
@@ -484,7 +523,7 @@ class _Run:
     def finished(self, i: int, result) -> None:
         if self.cache is not None:
             result = json.loads(json.dumps(result, allow_nan=True))  # the form a cached run returns
-            self.cache.store(self.kind, self.keys[i], self.jobs[i], result)
+            self.cache.store(self.kind, self.keys[i], self.jobs[i], result, warn=self.warn)
         self.out[i] = result
         self.tick("")
 

@@ -216,6 +216,30 @@ def atlas_curve(kind: str, gait, robot: Robot, medium: ForceLaw, solver: SolverS
                       optimizer=optimizer)
 
 
+#: Curve quantities a cached atlas must reproduce when its gaits are simulated again.
+_CURVE_NUMBERS = ("rotation_deg_per_cycle", "displacement_bl_per_cycle", "swept_area_bl2", "min_clearance_m")
+
+
+def _simulated_again(robot, medium, solver):
+    """The cache's ``verify`` of an atlas entry: each curve's gait (what the optimizer found,
+    seconds of work) is kept, and its numbers (a few milliseconds a scale) are simulated again and
+    compared (to 1e-9 relative: the same code on the same gait gives the same numbers to
+    round-off)."""
+    def verify(_, result):
+        try:
+            atlas = TurningAtlas.from_dict(result)
+            for kind, c in atlas.curves.items():
+                again = atlas_curve(kind, c.gait(), robot, medium, solver, c.scales, c.optimizer)
+                bad = next((f for f in _CURVE_NUMBERS if not np.allclose(getattr(again, f), getattr(c, f),
+                                                                         rtol=1e-9, atol=1e-12)), None)
+                if bad is not None or again.monotone != c.monotone:
+                    return f"of which the {kind} curve's {bad or 'monotone'} differs when simulated again"
+        except (InputError, TypeError, ValueError, KeyError, RuntimeError) as e:  # NotConvergedError too
+            return f"unreadable as an atlas ({type(e).__name__})"
+        return None
+    return verify
+
+
 def _optimize(kind, robot, medium, k_f, optimizer, solver, seed, progress):
     from ..design import OffsetFamily, maximize_turning, optimize_two_wave
     if kind == "offset":
@@ -283,7 +307,7 @@ def build_atlas(robot: Robot, medium: ForceLaw | None = None, *, k_f: float = 1.
     kind_name = "omegaturn.planning.atlas"
     if cache is not None:
         key = cache.key(kind_name, job)
-        found, result = cache.reuse(kind_name, key, warn=warn)
+        found, result = cache.reuse(kind_name, key, warn=warn, verify=_simulated_again(robot, medium, solver))
         if found:
             return TurningAtlas.from_dict(result)
     curves = {}
@@ -298,7 +322,7 @@ def build_atlas(robot: Robot, medium: ForceLaw | None = None, *, k_f: float = 1.
         progress(len(kinds), len(kinds), "done")
     atlas = TurningAtlas(robot=robot.to_dict(), medium=medium.describe(), knob=KNOB, curves=curves)
     if cache is not None:
-        cache.store(kind_name, key, job, atlas.to_dict())
+        cache.store(kind_name, key, job, atlas.to_dict(), warn=warn)
     return atlas
 
 

@@ -363,12 +363,28 @@ def build_primitives(robot: Robot, medium: ForceLaw | None = None, solver: Solve
         rebuilt[:] = [_from_dict(d, robot, medium, solver, step) for d in result]
         bad = next((p.name for p, d in zip(rebuilt, result) if not np.allclose(p.delta, d["delta"], rtol=0, atol=1e-9)),
                    None)
-        return None if bad is None else f"of which {bad} moves otherwise when simulated again"
+        if bad is not None:
+            return f"of which {bad} moves otherwise when simulated again"
+        # the label (its name and nominal turn, which plan.json reports) must be what it does
+        bad = next((p.name for p in rebuilt if p.name != _label(p.turn_deg, p.name)
+                    or abs(math.remainder(math.degrees(p.delta[2]) - p.turn_deg, 360.0)) > TURN_LABEL_TOL_DEG), None)
+        return None if bad is None else f"of which {bad} turns otherwise than its label says"
     if cache.reuse(kind, key, warn=warn, verify=verify)[0]:
         return rebuilt
     prims = _build(robot, medium, solver, **args)
-    cache.store(kind, key, job, [_to_dict(p) for p in prims])
+    cache.store(kind, key, job, [_to_dict(p) for p in prims], warn=warn)
     return prims
+
+
+#: A turn primitive's simulated heading change against its nominal angle (deg): turn_by_angle and
+#: steered_turn land within 1e-4 deg of it (every default primitive, both kinds, measured), and a
+#: forward primitive of the symmetric serpenoid turns by round-off.
+TURN_LABEL_TOL_DEG = 0.1
+
+
+def _label(turn_deg: float, name: str) -> str:
+    """The name a primitive of nominal turn ``turn_deg`` has (forward ones keep their own)."""
+    return name if turn_deg == 0 and name.startswith("forward x") else f"turn {turn_deg:+g}"
 
 
 def _build(robot, medium, solver, *, turn_gait, forward_gait, angles_deg, forward_cycles, sweep_step_m,
@@ -387,7 +403,7 @@ def _build(robot, medium, solver, *, turn_gait, forward_gait, angles_deg, forwar
                                          after=(fwd,)).schedule.segments
             except ValueError:  # this gait cannot make this angle (e.g. its transitions alone turn more)
                 continue
-            prims.append(_primitive(f"turn {sgn * a:+g}", segs, robot, medium, solver, sweep_step_m,
+            prims.append(_primitive(_label(sgn * a, ""), segs, robot, medium, solver, sweep_step_m,
                                     turn_deg=sgn * a, window=True))
     return prims
 

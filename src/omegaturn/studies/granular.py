@@ -117,7 +117,6 @@ def _neutral_offset(x):
 def _refine(job):
     """Local runs in the granular medium from the given starts; returns a JSON-ready record."""
     from ..design import OptimizeSettings, maximize_turning, two_wave_bounds
-    from ..quasistatic import simulate
     family, k_o, robot_kw, spec, x0s, seed, quick = job
     robot = Robot(**robot_kw)
     law = parse_medium(spec)
@@ -137,11 +136,9 @@ def _refine(job):
            "gait": None}
     if opt.feasible and opt.gait is not None:
         from ..io import gait_from_dict
+        from .tasks import gait_numbers
         gait = gait_from_dict(opt.gait.to_file_dict())[0]  # exactly as its file will hold it
-        m = simulate(gait, robot, law).metrics()
-        out.update(rotation_deg=m["rotation_deg_per_cycle"], abs_rotation_deg=_abs(m["rotation_deg_per_cycle"]),
-                   converged=m["converged"], displacement_bl=m["displacement_bl_per_cycle"],
-                   gait=gait.to_file_dict(), margins=opt.margins)
+        out.update(gait_numbers(gait, robot, law, settings.verify_samples), gait=gait.to_file_dict())
     return out
 
 
@@ -160,20 +157,17 @@ def verify_refined(job, rec) -> str | None:
     str or None
         None when the record holds, else the reason (one phrase).
     """
+    from ..design import OptimizeSettings
     from ..io import gait_from_dict
-    from ..quasistatic import simulate
-    from .tasks import RESIMULATION_TOLERANCE_DEG
+    from .tasks import gait_numbers, numbers_differ
     try:
         if rec["rotation_deg"] is None:
             return None if rec["gait"] is None else "has a gait but no rotation"
         robot = Robot(**job[2])
         gait, _ = gait_from_dict(rec["gait"], robot=robot)
-        fresh = simulate(gait, robot, parse_medium(job[3])).metrics()["rotation_deg_per_cycle"]
-        if fresh is None or abs(fresh - float(rec["rotation_deg"])) > RESIMULATION_TOLERANCE_DEG:
-            return f"says {float(rec['rotation_deg']):+.6g} deg but its gait simulates to {fresh} deg"
+        return numbers_differ(rec, gait_numbers(gait, robot, parse_medium(job[3]), OptimizeSettings().verify_samples))
     except (KeyError, TypeError, ValueError, AttributeError, IndexError) as e:
         return f"malformed ({type(e).__name__}: {e})"
-    return None
 
 
 def _refine_all(jobs, *, workers=None, cache=None, warn=None, scheduler=None):

@@ -25,7 +25,7 @@ import time
 from dataclasses import asdict, dataclass
 
 from .._jobs import as_cache, canonical, code_identity, run_jobs
-from .._validate import check_choice, check_int, check_real
+from .._validate import check_choice, check_int, check_real, show
 from ..media import parse_medium
 from ..robot import Robot
 
@@ -234,7 +234,6 @@ def run_task(task: TurnTask) -> dict:
         The condition.
     """
     from ..design import optimize_two_wave
-    from ..quasistatic import simulate
     t0 = time.perf_counter()
     robot = task.robot
     medium = parse_medium(task.medium)
@@ -245,7 +244,7 @@ def run_task(task: TurnTask) -> dict:
         res = _offset_turn(task)
     row = {"task": asdict(task), "key": task.key(), "feasible": bool(res.feasible),
            "optimizer_converged": bool(res.converged), "message": res.message,
-           "margins": {k: float(v) for k, v in res.margins.items() if isinstance(v, (int, float))},
+           "margins": {k: float(v) for k, v in res.margins.items() if isinstance(v, (int, float))},  # infeasible too
            # the search's own evidence: which start won, how many distinct local optima its full
            # runs ended in, and how many of them reached the optimum (1: only one did, less sure)
            "selected_start": res.selected_start,
@@ -255,12 +254,7 @@ def run_task(task: TurnTask) -> dict:
     # turning angle is then a lower bound of the optimum, and the row says so
     # (``optimizer_converged`` False, with the optimizer's message). Infeasible: no number.
     if res.feasible and res.gait is not None:
-        sim = simulate(res.gait, robot, medium)
-        m = sim.metrics()
-        row.update(rotation_deg=m["rotation_deg_per_cycle"], abs_rotation_deg=abs(m["rotation_deg_per_cycle"])
-                   if m["rotation_deg_per_cycle"] is not None else None,
-                   displacement_bl=m["displacement_bl_per_cycle"], converged=m["converged"],
-                   max_abs_joint_deg=m["max_abs_joint_deg"], gait=res.gait.to_file_dict())
+        row.update(row_numbers(task, res.gait, robot), gait=res.gait.to_file_dict())
     else:
         row.update(rotation_deg=None, abs_rotation_deg=None, converged=False,
                    gait=res.gait.to_file_dict() if getattr(res, "gait", None) is not None else None)
@@ -268,8 +262,89 @@ def run_task(task: TurnTask) -> dict:
     return row
 
 
+def gait_numbers(gait, robot: Robot, law, verify_samples: int) -> dict:
+    """The numbers a row holds for a feasible gait: its simulation's (rotation, displacement,
+    largest joint angle) and its fine check's margins (joint-limit margin, self-collision
+    clearance, :func:`omegaturn.geometry.feasibility.gait_margins` on the optimizer's phase grid:
+    what the optimizer's own check of its answer gives). The rows' writers put them there and
+    :func:`numbers_differ` checks a reused row against them (a few milliseconds per gait).
+
+    Parameters
+    ----------
+    gait : Gait
+        The gait.
+    robot : Robot
+        The robot.
+    law : ForceLaw
+        The medium.
+    verify_samples : int
+        Phases of the fine check (``OptimizeSettings.verify_samples``).
+    """
+    from ..geometry.feasibility import gait_margins
+    from ..quasistatic import simulate
+    m = simulate(gait, robot, law).metrics()
+    rot = m["rotation_deg_per_cycle"]
+    margins = gait_margins(gait, robot, n_phase=verify_samples).to_dict()
+    return {"rotation_deg": rot, "abs_rotation_deg": None if rot is None else abs(rot),
+            "displacement_bl": m["displacement_bl_per_cycle"], "converged": m["converged"],
+            "max_abs_joint_deg": m["max_abs_joint_deg"],
+            "margins": {k: float(v) for k, v in margins.items() if isinstance(v, (int, float))}}
+
+
+def row_numbers(task: TurnTask, gait, robot: Robot) -> dict:
+    """:func:`gait_numbers` of ``gait`` in the task's medium, on its optimizer budget's phase grid.
+
+    Parameters
+    ----------
+    task : TurnTask
+        The condition.
+    gait : Gait
+        The gait.
+    robot : Robot
+        The robot.
+    """
+    budget = optimizer_budget(task.quick, task.medium, "offset" if task.family == "offset" else "two-wave")
+    return gait_numbers(gait, robot, parse_medium(task.medium), budget.verify_samples)
+
+
+#: How far a reused row's numbers may lie from :func:`gait_numbers` of its stored gait: the gait
+#: is stored in degrees (``to_file_dict``), whose round trip moves the parameters by ~1e-15
+#: relative, the rotation by ~1e-12 deg and the others by ~1e-13; an edited number moves by far more.
+_ROW_TOLERANCE = {"rotation_deg": RESIMULATION_TOLERANCE_DEG, "abs_rotation_deg": RESIMULATION_TOLERANCE_DEG,
+                  "displacement_bl": 1e-9, "max_abs_joint_deg": 1e-6, "margins.joint_limit_margin_deg": 1e-6,
+                  "margins.self_collision_clearance_m": 1e-9, "margins.max_abs_joint_deg": 1e-6,
+                  "margins.n_phase": 0.0}
+
+
+def numbers_differ(row: dict, fresh: dict) -> str | None:
+    """Why a reused row's numbers are not its gait's (``fresh``, :func:`gait_numbers`), or None.
+
+    Parameters
+    ----------
+    row : dict
+        The cached row (a rotation, with every number of :func:`gait_numbers`).
+    fresh : dict
+        :func:`gait_numbers` of its stored gait.
+    """
+    if fresh["rotation_deg"] is None:
+        return "holds a rotation its gait does not converge to"
+    if not abs(fresh["rotation_deg"] - float(row["rotation_deg"])) <= RESIMULATION_TOLERANCE_DEG:
+        return f"says {float(row['rotation_deg']):+.6g} deg but its gait simulates to {fresh['rotation_deg']:+.6g} deg"
+    if row["converged"] is not True:
+        return "holds a rotation but says it did not converge"
+    for name, tol in _ROW_TOLERANCE.items():
+        where, _, key = name.rpartition(".")
+        stored, again = (row["margins"], fresh["margins"]) if where else (row, fresh)
+        if not abs(float(stored[key]) - float(again[key])) <= tol:
+            return f"says {name} {show(stored[key])} but its gait gives {float(again[key]):.6g}"
+    if set(row["margins"]) != set(fresh["margins"]):
+        return "holds other margins than its gait's"
+    return None
+
+
 def verify_row(task: TurnTask, row) -> str | None:
-    """Check a reused row: its task, and its rotation against a fresh simulation of its gait.
+    """Check a reused row: its task, and every number it holds against :func:`row_numbers` of its
+    stored gait (simulated again, its margins checked again: a few milliseconds).
 
     Returns None when the row holds, else the reason (one phrase). Rows without a feasible gait
     carry no number to check beyond their shape.
@@ -282,23 +357,15 @@ def verify_row(task: TurnTask, row) -> str | None:
         The cached row.
     """
     from ..io import gait_from_dict
-    from ..quasistatic import simulate
     try:
         if row["task"] != asdict(task):
             return "belongs to another task"
         if row.get("rotation_deg") is None:
             return None if row["abs_rotation_deg"] is None else "has a turning angle but no rotation"
         gait, robot = gait_from_dict(row["gait"], robot=task.robot)
-        m = simulate(gait, robot, parse_medium(task.medium)).metrics()
-        fresh = m["rotation_deg_per_cycle"]
-        if fresh is None:
-            return "holds a rotation its gait does not converge to"
-        if not (abs(fresh - float(row["rotation_deg"])) <= RESIMULATION_TOLERANCE_DEG
-                and abs(abs(fresh) - float(row["abs_rotation_deg"])) <= RESIMULATION_TOLERANCE_DEG):
-            return (f"says {float(row['rotation_deg']):+.6g} deg but its gait simulates to {fresh:+.6g} deg")
+        return numbers_differ(row, row_numbers(task, gait, robot))
     except (KeyError, TypeError, ValueError, AttributeError) as e:
         return f"malformed ({type(e).__name__}: {e})"
-    return None
 
 
 def run_tasks(tasks, *, workers: int | None = None, cache=None, progress=None, warn=None,
