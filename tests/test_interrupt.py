@@ -5,6 +5,7 @@ Processes are found through /proc (Linux; psutil is not a dependency).
 """
 
 import json
+import contextlib
 import os
 import signal
 import subprocess
@@ -212,3 +213,22 @@ def test_ctrl_c_while_the_process_exits_is_its_one_line(tmp_path):
     p = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=60)
     assert p.returncode == 130 and p.stderr == "omegaturn: interrupted\n", (p.returncode, p.stderr)
     assert time.monotonic() - t0 < 20 and "template" in p.stdout  # the command's own output came first
+
+
+@pytest.mark.slow(reason="interrupts commands in subprocesses")
+@pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_just_after_the_last_line_is_never_a_silent_kill(tmp_path, examples_dir, stop, sigint_default):
+    """The interpreter's shutdown (about 30 ms after a simulation) restores the default handlers:
+    a signal 5-20 ms after `omegaturn simulate`'s last line killed it with no line (exit -2, 4 of
+    4 in a review). The command now ends itself right after its work (_signals.exit_now): either
+    it is gone (exit 0) or the signal gets its one line and code."""
+    word, code = ("interrupted", 130) if stop == signal.SIGINT else ("terminated (SIGTERM)", 143)
+    for delay in (0.0, 0.005, 0.01, 0.02):
+        p = _start(["simulate", str(examples_dir / "omega_turn.json")], tmp_path, preexec_fn=sigint_default)
+        for _ in range(3):
+            p.stdout.readline()
+        time.sleep(delay)
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(p.pid, stop)
+        out, err = p.communicate(timeout=30)
+        assert (p.returncode, err) in ((0, ""), (code, f"omegaturn: {word}\n")), (delay, p.returncode, err)

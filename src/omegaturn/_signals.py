@@ -128,6 +128,33 @@ def exit_quietly_on_signal() -> None:
             signal.signal(sig, handler)
 
 
+def exit_now(code: int):
+    """End the process here with ``code``, the command's work done: its other threads are waited
+    for and its ``atexit`` functions run (a Dask client's close, multiprocessing's clean-up) as in
+    a normal exit, with :func:`exit_quietly_on_signal`'s handlers in place, then the standard
+    streams are flushed and the process ends. The interpreter's own shutdown after that (module
+    teardown, about 30 ms after a simulation) is skipped: Python restores the default handlers
+    during it, and a Ctrl-C or SIGTERM then killed the process with no line (a reviewer: 4 of 4
+    signals 5-20 ms after the last line of ``omegaturn simulate``).
+
+    Parameters
+    ----------
+    code : int
+        The exit code.
+    """
+    import atexit
+    import os
+    import sys
+    getattr(threading, "_shutdown", lambda: None)()  # what a normal exit does first: join the threads
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:  # noqa: BLE001 - a closed pipe: nothing more to say there
+            pass
+    os._exit(code)
+
+
 def how_stopped() -> tuple[str, int]:
     """``("interrupted", 130)`` for Ctrl-C, ``("terminated (SIGTERM)", 143)`` for SIGTERM: what the
     ``KeyboardInterrupt`` being handled (in an ``except`` block) was."""

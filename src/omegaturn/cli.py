@@ -109,7 +109,11 @@ def main(argv=None) -> int:
     int
         The exit code: 0 done, 2 bad input, 3 not converged, 130 interrupted (143: SIGTERM).
     """
-    from . import _signals
+    try:
+        from . import _signals
+    except KeyboardInterrupt:  # a Ctrl-C before the handlers below exist (the first ~40 ms)
+        sys.stderr.write("omegaturn: interrupted\n")
+        return 130
     try:
         with _signals.command_signals() as record:  # SIGTERM (kill, a batch scheduler's time limit) as Ctrl-C
             rc = _main(argv)
@@ -124,6 +128,7 @@ def main(argv=None) -> int:
         rc = late[1]
     if argv is None:  # the process's own command line: it exits next (not a caller's main([...]))
         _signals.exit_quietly_on_signal()
+        _signals.exit_now(rc)
     return rc
 
 
