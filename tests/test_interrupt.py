@@ -232,3 +232,34 @@ def test_a_signal_just_after_the_last_line_is_never_a_silent_kill(tmp_path, exam
             os.killpg(p.pid, stop)
         out, err = p.communicate(timeout=30)
         assert (p.returncode, err) in ((0, ""), (code, f"omegaturn: {word}\n")), (delay, p.returncode, err)
+
+
+@pytest.mark.slow(reason="interrupts a subprocess")
+@pytest.mark.parametrize("stop, line, code", [(signal.SIGINT, "omegaturn: interrupted\n", 130),
+                                              (signal.SIGTERM, "omegaturn: terminated (SIGTERM)\n", 143)])
+def test_a_signal_while_the_console_script_imports_the_command_line_is_its_one_line(tmp_path, stop, line, code,
+                                                                                   sigint_default):
+    """The console script (``omegaturn._entry:run``) holds handlers from its first line: a signal
+    while it imports the command line (argparse, the CLI: about 25 ms before ``main`` sets its
+    own) was a traceback, or a Ctrl-C printed as ignored in an import lock's callback and a
+    command that ran on to exit 0. Here the signal is sent from inside that import (with
+    ``omegaturn.cli:main`` as the entry instead, the same script ends in a traceback)."""
+    code_text = ("import builtins, os, sys\n"
+                 "real = builtins.__import__\n"
+                 "def imp(name, *a, **k):\n"
+                 f"    if name == 'argparse': os.kill(os.getpid(), {int(stop)})\n"
+                 "    return real(name, *a, **k)\n"
+                 "builtins.__import__ = imp\n"
+                 "sys.argv = ['omegaturn', 'gaits']\n"
+                 "from omegaturn._entry import run\n"
+                 "run()\n")
+    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    p = subprocess.run([sys.executable, "-c", code_text], cwd=tmp_path, env=env, capture_output=True, text=True,
+                       timeout=60, preexec_fn=sigint_default)
+    assert (p.returncode, p.stderr, p.stdout) == (code, line, ""), (p.returncode, p.stderr[-500:])
+
+
+def test_the_console_script_is_the_entry_that_holds_the_early_handlers():
+    from importlib.metadata import entry_points
+    (ep,) = [e for e in entry_points(group="console_scripts") if e.name == "omegaturn"]
+    assert ep.value == "omegaturn._entry:run"

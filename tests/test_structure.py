@@ -14,7 +14,7 @@ Layers, lowest first (a module may import its own layer and those below it):
    transitions (simulated, exported, run in MuJoCo)
 6. ``studies``, ``plots`` (and the ``plots`` modules of the packages): experiments, figures;
    ``planning``: turning atlas, turn by angle, the lattice planner (on schedules and the optimizer)
-7. ``report``, ``explore`` (the browser app); 8. ``commands``, ``cli``: the edges
+7. ``report``, ``explore`` (the browser app); 8. ``commands``, ``cli``, ``_entry`` (the console script): the edges
 
 The few upward imports that remain are listed in ``ALLOWED_UP`` with the reason.
 """
@@ -30,7 +30,7 @@ LAYER = {"_validate": 0, "_registry": 0, "_fsio": 0, "_compiled": 0, "_jobs": 0,
          "robot": 1, "gaits": 1, "media": 1, "actuators": 1, "quasistatic": 2, "geometry": 3,
          "design": 4, "control": 4, "export": 4, "io": 4, "sim": 5, "robots": 5, "hardware": 5, "schedule": 5,
          "studies": 6, "plots": 6, "planning": 6,
-         "report": 7, "explore": 7, "commands": 8, "cli": 8, "__init__": 9}
+         "report": 7, "explore": 7, "commands": 8, "cli": 8, "_entry": 8, "__init__": 9}
 
 ALLOWED_UP = {
     # ``from .. import __version__`` (the package's version names the code in cache keys)

@@ -356,24 +356,29 @@ def build_primitives(robot: Robot, medium: ForceLaw | None = None, solver: Solve
     kind = "omegaturn.planning.primitives"
     key = cache.key(kind, job)
     rebuilt = []
-
-    def verify(_, result):
-        # the entry keeps each primitive's schedule (what the search for its turn found, seconds of
-        # work) and its step; the links are simulated again (milliseconds) and the step compared
-        rebuilt[:] = [_from_dict(d, robot, medium, solver, step) for d in result]
-        bad = next((p.name for p, d in zip(rebuilt, result) if not np.allclose(p.delta, d["delta"], rtol=0, atol=1e-9)),
-                   None)
-        if bad is not None:
-            return f"of which {bad} moves otherwise when simulated again"
-        # the label (its name and nominal turn, which plan.json reports) must be what it does
-        bad = next((p.name for p in rebuilt if p.name != _label(p.turn_deg, p.name)
-                    or abs(math.remainder(math.degrees(p.delta[2]) - p.turn_deg, 360.0)) > TURN_LABEL_TOL_DEG), None)
-        return None if bad is None else f"of which {bad} turns otherwise than its label says"
+    verify = _simulated_again(robot, medium, solver, step, rebuilt)
     if cache.reuse(kind, key, warn=warn, verify=verify)[0]:
         return rebuilt
     prims = _build(robot, medium, solver, **args)
     cache.store(kind, key, job, [_to_dict(p) for p in prims], warn=warn)
     return prims
+
+
+def _simulated_again(robot, medium, solver, step, rebuilt: list):
+    """The cache's ``verify`` of a primitives entry, which keeps each primitive's schedule (what
+    the search for its turn found, seconds of work) and its step: the links are simulated again
+    (milliseconds, into ``rebuilt``), the step compared, and each label (name and nominal turn,
+    which plan.json reports) checked against the turn it makes."""
+    def verify(_, result):
+        rebuilt[:] = [_from_dict(d, robot, medium, solver, step) for d in result]
+        bad = next((p.name for p, d in zip(rebuilt, result) if not np.allclose(p.delta, d["delta"], rtol=0, atol=1e-9)),
+                   None)
+        if bad is not None:
+            return f"of which {bad} moves otherwise when simulated again"
+        bad = next((p.name for p in rebuilt if p.name != _label(p.turn_deg, p.name)
+                    or abs(math.remainder(math.degrees(p.delta[2]) - p.turn_deg, 360.0)) > TURN_LABEL_TOL_DEG), None)
+        return None if bad is None else f"of which {bad} turns otherwise than its label says"
+    return verify
 
 
 #: A turn primitive's simulated heading change against its nominal angle (deg): turn_by_angle and
