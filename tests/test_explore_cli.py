@@ -1,5 +1,6 @@
 """``omegaturn explore``: flags, defaults and one-line errors (no server is started here)."""
 
+import contextlib
 import time
 
 import pytest
@@ -113,3 +114,44 @@ def test_robot_flag_must_fit_a_gait_files_joints(tmp_path, capsys):
     assert main(["explore", str(g), "--robot", "paper-16", "--no-browser"]) == 2
     err = capsys.readouterr().err
     assert "--robot: paper-16 has 8 yaw joints, the gait has 10" in err and err.count("\n") == 1
+
+
+@pytest.mark.slow(reason="starts the explorer's server in a subprocess and interrupts it")
+def test_ctrl_c_while_a_page_is_being_built_stops_at_once(sigint_default):
+    # Panel's own SIGINT handler only schedules the loop's stop, which waited for the page being
+    # built: 1.6-3.5 s measured (over the 2 s promise); the command line's handler now raises
+    # KeyboardInterrupt in that work: 0.05-0.14 s measured. Bound 1.5 s: a loaded machine.
+    pytest.importorskip("panel")
+    import os
+    import signal
+    import subprocess
+    import sys
+    import threading
+    import urllib.request
+    from pathlib import Path
+
+    from omegaturn.explore.browser import free_port
+    src = str(Path(__file__).resolve().parent.parent / "src")
+    env = dict(os.environ, PYTHONPATH=src + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    port = free_port()
+    p = subprocess.Popen([sys.executable, "-m", "omegaturn.cli", "explore", "--no-browser", "--port", str(port)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True,
+                         preexec_fn=sigint_default, start_new_session=True)
+    try:
+        assert "explorer at http://127.0.0.1:" in p.stdout.readline()
+
+        def load():
+            with contextlib.suppress(Exception):
+                urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=20).read()
+        threading.Thread(target=load, daemon=True).start()
+        time.sleep(0.3)  # the page is being built (it takes about 1.5 s)
+        t0 = time.monotonic()
+        os.killpg(p.pid, signal.SIGINT)
+        _, err = p.communicate(timeout=20)
+        took = time.monotonic() - t0
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+    assert p.returncode == 0 and err == "", err
+    assert took < 1.5, took

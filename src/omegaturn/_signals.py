@@ -76,7 +76,7 @@ def command_signals():
             # again, from a timer: its handler then runs in the main thread's ordinary code, after
             # the callback that dropped it (raise_signal here would raise inside this hook)
             import os
-            if record.timer is None:
+            if record.timer is None or not record.timer.is_alive():  # dropped again: again
                 record.timer = threading.Timer(0.01, os.kill, args=(os.getpid(), record.raised[-1]))
                 record.timer.daemon = True
                 record.timer.start()
@@ -85,15 +85,28 @@ def command_signals():
 
     old = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
     old_hook, sys.unraisablehook = sys.unraisablehook, unraisable
+    _OPEN.append(record)
     try:
         yield record
     finally:
+        _OPEN.remove(record)
         if record.timer is not None:
             record.timer.cancel()  # the block is over: the caller gets no late interrupt
             record.timer.join()
         sys.unraisablehook = old_hook
         for sig, h in old.items():
             signal.signal(sig, h)
+
+
+#: The records of the :func:`command_signals` blocks now open (innermost last).
+_OPEN: list = []
+
+
+def handled() -> None:
+    """Say that the interrupt the innermost :func:`command_signals` block saw was handled where it
+    landed (the explorer stops on Ctrl-C with exit 0): :func:`swallowed` then reports none."""
+    if _OPEN:
+        _OPEN[-1].raised.clear()
 
 
 def swallowed(record: SignalRecord) -> tuple[str, int] | None:

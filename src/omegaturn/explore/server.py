@@ -3,6 +3,8 @@ Tornado server on 127.0.0.1 unless a host is given."""
 
 from __future__ import annotations
 
+import threading
+
 from .app import ExplorerApp
 from .jobs import start_job_server
 from .state import ExplorerInputs
@@ -49,8 +51,14 @@ def serve(inputs: ExplorerInputs | None = None, *, port: int = 5006, host: str =
     local = host in ("127.0.0.1", "localhost", "::1")
     origins = [f"localhost:{port}", f"127.0.0.1:{port}"] + ([] if local else [f"{host}:{port}", "*"])
     url = f"http://{'[::1]' if host == '::1' else host}:{port}/"
+    import signal
+    ours = signal.getsignal(signal.SIGINT)
     server = pn.serve({"/": page}, port=port, address=host, show=False, title="omegaturn explorer",
                       websocket_origin=origins, start=False, verbose=False, print_url=False)
+    # Panel's handler only schedules the loop's stop, which waits for what runs (a page being
+    # built: 1.6-3.5 s measured); the command line's raises KeyboardInterrupt there and then
+    if ours is not None and threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, ours)
     start_job_server()  # the job processes' fork server warms up while the first page loads
     if ready is not None:
         ready(url)
@@ -59,6 +67,9 @@ def serve(inputs: ExplorerInputs | None = None, *, port: int = 5006, host: str =
         server.io_loop.add_callback(server.show, "/")
     try:
         server.io_loop.start()
+    except KeyboardInterrupt:  # Ctrl-C is how the explorer stops
+        from .._signals import handled
+        handled()
     finally:
         server.stop()
     return server
