@@ -292,7 +292,7 @@ def test_outputs_replace_atomically_and_leave_no_temporary_files(tmp_path, capsy
     for _ in range(2):
         assert main(["simulate", g, "--steps", "16", "--save", str(outs[0])]) == 0
         assert main(["simulate", g, "--steps", "16", "--save", str(outs[1]), "--frames", str(outs[2])]) == 0
-        assert main(["export", g, "-o", str(outs[3]), "--period-s", "1", "--rate-hz", "4"]) == 0
+        assert main(["export", g, "-o", str(outs[3]), "--period-s", "1", "--rate-hz", "8"]) == 0
     capsys.readouterr()
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in outs)
     assert json.loads(outs[0].read_text())["metrics"]["converged"] is True
@@ -524,3 +524,39 @@ def test_a_flag_that_would_be_ignored_is_refused(tmp_path, capsys, examples_dir,
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and err.startswith(f"omegaturn: error: {msg}"), err
     assert list(tmp_path.iterdir()) == []
+
+
+_LONG = "a" * 5000
+_G = str(Path(__file__).resolve().parent.parent / "examples" / "omega_turn.json")
+
+
+@pytest.mark.parametrize("argv, needle", [
+    # a tiny command rate: garbage goal ticks sent with exit 0 (1e-320), a traceback (1e-300), a
+    # hang (1e-9); coarse sampling passed the velocity check and commanded a standing robot
+    (["run", _G, "--emulate", "--rate-hz", "1e-320", "--period-s", "60"], "--rate-hz"),
+    (["run", _G, "--emulate", "--rate-hz", "1e-9", "--period-s", "60"], "--rate-hz"),
+    (["run", _G, "--dry-run", "--period-s", "0.5", "--rate-hz", "2"], "samples per gait cycle"),
+    (["run", _G, "--dry-run", "--period-s", "2", "--rate-hz", "1"], "samples per gait cycle"),
+    (["export", _G, "-o", "OUT/x.csv", "--period-s", "1e-320"], "samples per gait cycle"),
+    # tracebacks and an unbounded grid before
+    (["heightmap", "-o", "OUT/h.png", "--grid", "8", "--amplitude-range", "1e-320"], "--amplitude-range"),
+    (["plan", "--start", "0,0,0", "--goal", "2,0", "-o", "OUT/p.json", "--cache", "none",
+      "--resolution-bl", "1e-320"], "--resolution-bl"),
+    (["sweep", "--quick", "-o", "OUT/sw", "--k-o-max", "1e308"], "--k-o-max"),
+    (["sweep", "--quick", "-o", "OUT/sw", "--k-o-max", "1e8"], "--k-o-max"),
+    # ranges that were not the real ones (a 64-bit integer range, [3, inf])
+    (["heightmap", "-o", "OUT/h.png", "--joints", "99999999999999999999"], "[3, 200]"),
+    (["sweep", "-o", "OUT/sw", "--joints", "0"], "[3, 200]"),
+    (["optimize", "-o", "OUT/o.json", "--workers", "99999999999999999999"], "[1, 1024]"),
+    # a 5000-character value given to a choice: the whole value was echoed
+    (["export", _G, "-o", "OUT/x.csv", "--format", _LONG], "--format"),
+    (["turn", "--angle", "90", "--gait", _G, "-o", "OUT/t.json", "--mujoco", _LONG], "--mujoco"),
+    (["atlas", "-o", "OUT/a.json", "--kinds", _LONG], "kinds"),
+    (["heightmap", "-o", "OUT/h.png", "--space", _LONG], "space"),
+])
+def test_flags_a_review_found_unchecked_are_one_line(tmp_path, capsys, argv, needle):
+    argv = [a.replace("OUT", str(tmp_path)) for a in argv]
+    assert _exit_code(argv) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert needle in line, line
+    assert not any(tmp_path.iterdir())  # refused before any work or output

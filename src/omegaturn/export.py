@@ -41,6 +41,12 @@ ROS_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 ROS2_TYPE = "trajectory_msgs/msg/JointTrajectory"
 
 
+#: Fewest command samples per gait cycle: coarser, the commands are not the gait (at 2 Hz and a
+#: 0.5 s period both samples were the same pose, and the velocity check, which sees the steps sent,
+#: passed a gait whose peak speed it refused at 10 Hz); as the MuJoCo runner's control ticks.
+MIN_SAMPLES_PER_CYCLE = 8
+
+
 @dataclass(frozen=True)
 class CommandSettings:
     """How joint commands are sampled.
@@ -67,6 +73,10 @@ class CommandSettings:
         check_real("rate_hz", self.rate_hz, 0.0, 1e4, lo_open=True)
         check_int("cycles", self.cycles, 1, 10000)
         check_choice("layout", self.layout, ("pitch-yaw", "yaw"))
+        n = self.period_s * self.rate_hz
+        if not n >= MIN_SAMPLES_PER_CYCLE:
+            raise InputError(f"period_s x rate_hz: {n:.3g} samples per gait cycle ({self.period_s:.3g} s at "
+                             f"{self.rate_hz:.3g} Hz); at least {MIN_SAMPLES_PER_CYCLE} (raise either)")
 
 
 @dataclass(frozen=True)

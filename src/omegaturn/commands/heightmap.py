@@ -9,7 +9,7 @@ import json
 import math
 
 from .._validate import InputError, check_int, check_real
-from ._common import add_robot_file_arg, add_solver_args, robot_spec_from_args, solver_settings
+from ._common import add_robot_file_arg, add_solver_args, int_arg, real_arg, robot_spec_from_args, solver_settings
 
 #: Shape parameters used when no ``--gait`` is given: the repository's example omega turn
 #: (examples/omega_turn.json), which fixes the two simple functions not drawn.
@@ -37,14 +37,14 @@ def add_robot_args(p, *, defaults_from_gait: bool):
     """--joints, --k-f, --k-o, --theta-max-deg and the link size (old --theta-max hidden)."""
     note = " (default: the gait file's)" if defaults_from_gait else ""
     add_robot_file_arg(p, defaults_from_gait=defaults_from_gait)
-    p.add_argument("--joints", type=int, default=None, help=f"number of yaw joints N >= 3{note or ' (default 8)'}")
-    p.add_argument("--k-f", type=float, default=None, help=f"forward-wave spatial frequency{note or ' (default 1.5)'}")
-    p.add_argument("--k-o", type=float, default=None, help=f"omega-wave spatial frequency{note or ' (default 1)'}")
-    p.add_argument("--theta-max-deg", dest="theta_max", type=float, default=None, metavar="DEG",
+    p.add_argument("--joints", type=int_arg("--joints", 3, 200), default=None, help=f"number of yaw joints N >= 3{note or ' (default 8)'}")
+    p.add_argument("--k-f", type=real_arg("--k-f", 0.0, 10.0), default=None, help=f"forward-wave spatial frequency{note or ' (default 1.5)'}")
+    p.add_argument("--k-o", type=real_arg("--k-o", 0.0, 10.0), default=None, help=f"omega-wave spatial frequency{note or ' (default 1)'}")
+    p.add_argument("--theta-max-deg", dest="theta_max", type=real_arg("--theta-max-deg", 0.0, 180.0, lo_open=True, hi_open=True), default=None, metavar="DEG",
                    help=f"joint limit theta_max in degrees, in (0, 180){note or ' (default 90)'}")
-    p.add_argument("--theta-max", dest="theta_max", type=float, help=argparse.SUPPRESS)
-    p.add_argument("--link-length-m", type=float, default=None, help="link length (m, default 0.14)")
-    p.add_argument("--link-width-m", type=float, default=None, help="link width (m, default 0.05)")
+    p.add_argument("--theta-max", dest="theta_max", type=real_arg("--theta-max", 0.0, 180.0, lo_open=True, hi_open=True), help=argparse.SUPPRESS)
+    p.add_argument("--link-length-m", type=real_arg("--link-length-m", 0.0, 10.0, lo_open=True), default=None, help="link length (m, default 0.14)")
+    p.add_argument("--link-width-m", type=real_arg("--link-width-m", 0.0, 10.0, lo_open=True), default=None, help="link width (m, default 0.05)")
 
 
 def robot_from_args(args, base=None, n_joints=None):
@@ -88,8 +88,8 @@ def register(sub):
     p.add_argument("--gait", metavar="JSON", help="two-wave gait file giving the other two simple functions "
                                                   "and the path (default: the example omega turn's parameters)")
     add_robot_args(p, defaults_from_gait=True)
-    p.add_argument("--grid", type=int, default=64, help="grid points per axis, 8 to 1024 (default 64)")
-    p.add_argument("--amplitude-range", type=float, default=None, metavar="DEG",
+    p.add_argument("--grid", type=int_arg("--grid", 8, 1024), default=64, help="grid points per axis, 8 to 1024 (default 64)")
+    p.add_argument("--amplitude-range", type=real_arg("--amplitude-range", 0.1, 720.0), default=None, metavar="DEG",
                    help="half-width of an amplitude axis in degrees (default: max(theta_max, 1.1 x path))")
     p.add_argument("--linearization", default="harmonic", help="harmonic (default) or axes; see the README")
     add_output_arg(p, "PNG", "figure to write")

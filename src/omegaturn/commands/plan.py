@@ -72,7 +72,7 @@ def register(sub):
                         "narrower than 0.6 BL)")
     p.add_argument("--steered", action="store_true",
                    help="turn with the curvature-steered forward serpenoid instead of --gait (a baseline)")
-    p.add_argument("--resolution-bl", type=real_arg("--resolution-bl", 0.0, 1.0, lo_open=True), default=None,
+    p.add_argument("--resolution-bl", type=real_arg("--resolution-bl", 0.001, 1.0), default=None,
                    metavar="BL", help="lattice cell (default 0.1; 0.05 in peg boards narrower than 0.6 BL)")
     p.add_argument("--cache", default=".cache/omegaturn", metavar="DIR",
                    help="cache folder for the primitives (default .cache/omegaturn; 'none' to disable)")

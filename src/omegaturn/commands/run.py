@@ -60,9 +60,9 @@ def register(sub):
                         "ax12 is Protocol 1.0 only and refused; x8-9 (HEBI X8-9) is not a Dynamixel and refused")
     p.add_argument("--ids", type=_ids_arg, default=None, metavar="LIST",
                    help="servo IDs in joint order, head first, e.g. 1-16 or 3,4,5 (default 1..J)")
-    p.add_argument("--rate-hz", type=real_arg("--rate-hz", 0.0, 1000.0, lo_open=True), default=50.0,
-                   metavar="HZ", help="command rate in Hz (default 50)")
-    p.add_argument("--rate", dest="rate_hz", type=real_arg("--rate", 0.0, 1000.0, lo_open=True),
+    p.add_argument("--rate-hz", type=real_arg("--rate-hz", 1.0, 1000.0), default=50.0,
+                   metavar="HZ", help="command rate in Hz, 1 to 1000 (default 50)")
+    p.add_argument("--rate", dest="rate_hz", type=real_arg("--rate", 1.0, 1000.0),
                    help=argparse.SUPPRESS)
     p.add_argument("--period-s", type=real_arg("--period-s", 0.0, 1e5, lo_open=True), default=10.0,
                    metavar="S", help="gait period in seconds (default 10); one cycle of a schedule")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from ._common import add_scheduler_arg, add_seed_arg, scheduler_from_args
+from ._common import add_scheduler_arg, add_seed_arg, int_arg, real_arg, scheduler_from_args
 
 ORDER = 55
 
@@ -16,15 +16,15 @@ def register(sub):
                                    "a condition you name, plus the offset turn of eq. (5). Writes "
                                    "OUTPUT/sweep.json and OUTPUT/sweep.png (never over a file it did not "
                                    "write); finished conditions are cached in OUTPUT/.cache.")
-    p.add_argument("--joints", type=int, default=8, metavar="INT", help="number of yaw joints N (default 8)")
-    p.add_argument("--k-f", type=float, default=1.5, help="forward-wave spatial frequency k_f (default 1.5)")
-    p.add_argument("--theta-max-deg", type=float, default=90.0, metavar="DEG",
+    p.add_argument("--joints", type=int_arg("--joints", 3, 200), default=8, metavar="INT", help="number of yaw joints N (default 8)")
+    p.add_argument("--k-f", type=real_arg("--k-f", 0.0, 10.0), default=1.5, help="forward-wave spatial frequency k_f (default 1.5)")
+    p.add_argument("--theta-max-deg", type=real_arg("--theta-max-deg", 0.0, 180.0, lo_open=True, hi_open=True), default=90.0, metavar="DEG",
                    help="joint limit theta_max (deg, default 90)")
     p.add_argument("--theta-max", dest="theta_max_deg", type=float, help=argparse.SUPPRESS)
-    p.add_argument("--k-o-max", type=float, default=1.5, help="largest k_o of the sweep (default 1.5)")
-    p.add_argument("--link-length-m", type=float, default=0.14, metavar="M", help="link length (m, default 0.14)")
+    p.add_argument("--k-o-max", type=real_arg("--k-o-max", 0.0, 10.0), default=1.5, help="largest k_o of the sweep (default 1.5)")
+    p.add_argument("--link-length-m", type=real_arg("--link-length-m", 0.0, 10.0, lo_open=True), default=0.14, metavar="M", help="link length (m, default 0.14)")
     p.add_argument("--link-length", dest="link_length_m", type=float, help=argparse.SUPPRESS)
-    p.add_argument("--link-width-m", type=float, default=0.05, metavar="M", help="link width (m, default 0.05)")
+    p.add_argument("--link-width-m", type=real_arg("--link-width-m", 0.0, 10.0, lo_open=True), default=0.05, metavar="M", help="link width (m, default 0.05)")
     p.add_argument("--link-width", dest="link_width_m", type=float, help=argparse.SUPPRESS)
     from ._common import add_robot_file_arg
     add_robot_file_arg(p, defaults_from_gait=False)
@@ -33,7 +33,7 @@ def register(sub):
     p.add_argument("--quick", action="store_true", help="coarser k_o grid (step 0.5) and optimizer budget")
     p.add_argument("--method", choices=("direct", "height"), default="direct", help="gait optimizer (default direct)")
     add_seed_arg(p, help="seed of the optimizers' starts")
-    p.add_argument("--workers", type=int, default=None, metavar="INT", help="processes (default: all cores)")
+    p.add_argument("--workers", type=int_arg("--workers", 1, 1024), default=None, metavar="INT", help="processes (default: all cores)")
     p.add_argument("-o", "--output", default="sweep", metavar="DIR", help="output folder (default sweep/)")
     p.add_argument("--out", dest="output", help=argparse.SUPPRESS)
     p.add_argument("--no-progress", action="store_true", help="draw no progress bar")

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import InputError
+from .._validate import InputError, show
 from ..gaits import Geometric, TwoWave
 from ..gaits.two_wave import forward_amplitude, omega_amplitude, two_wave_shape_angles, wave_phases
 
@@ -68,7 +68,7 @@ class SubShapeSpace:
 
     def __post_init__(self):
         if self.name not in SPACES:
-            raise InputError(f"space: {self.name!r} is not one of {', '.join(SPACES)}")
+            raise InputError(f"space: {show(self.name)} is not one of {', '.join(SPACES)}")
 
     @property
     def coords(self) -> tuple[str, str]:

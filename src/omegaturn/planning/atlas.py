@@ -299,7 +299,7 @@ def build_atlas(robot: Robot, medium: ForceLaw | None = None, *, k_f: float = 1.
         raise InputError("scales: expected at least two increasing amplitude scales in [0, 1]")
     for k in kinds:
         if k not in KINDS:
-            raise InputError(f"kinds: {k!r} is not one of {', '.join(KINDS)}")
+            raise InputError(f"kinds: {show(k)} is not one of {', '.join(KINDS)}")
     cache = as_cache(cache)
     job = {"robot": robot.to_dict(), "medium": medium.describe(), "k_f": k_f, "scales": scales.tolist(),
            "kinds": list(kinds), "optimizer": optimizer.to_dict(), "seed": int(seed),

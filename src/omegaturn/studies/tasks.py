@@ -88,7 +88,7 @@ class TurnTask:
 
     def __post_init__(self):
         check_choice("family", self.family, ("two-wave", "offset"))
-        check_int("joints", self.n_joints, 3)
+        check_int("joints", self.n_joints, 3, 200)
         check_real("k_f", self.k_f, 0.0, 10.0)
         check_real("k_o", self.k_o, 0.0, 10.0)
         check_real("theta_max_deg", self.theta_max_deg, 0.0, 180.0, lo_open=True, hi_open=True)
