@@ -291,9 +291,11 @@ def test_every_flag_has_help_text(command, capsys):
 def test_bad_worker_count_is_refused_before_anything_is_written(tmp_path, capsys):
     for cmd in ("reproduce", "sweep"):
         out = tmp_path / cmd
-        assert main([cmd, "-o", str(out), "--workers", "0"]) == 2
+        with pytest.raises(SystemExit) as stop:  # refused by the parser
+            main([cmd, "-o", str(out), "--workers", "0"])
+        assert stop.value.code == 2
         err = capsys.readouterr().err
-        assert err == "omegaturn: error: workers: 0 is out of range; allowed range [1, 1024]\n"
+        assert err == "omegaturn: error: argument --workers: 0 is out of range; allowed range [1, 1024]\n"
         assert not out.exists()
 
 

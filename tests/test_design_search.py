@@ -117,9 +117,13 @@ def test_cli_no_feasible_gait_is_exit_3_and_no_file(tmp_path, capsys, monkeypatc
 
 
 def test_cli_bad_optimizer_input_is_one_line(capsys):
-    for argv, word in ((["--theta-max-deg", "0"], "theta_max_deg"), (["--family", "snake"], "family"),
+    for argv, word in ((["--theta-max-deg", "0"], "--theta-max-deg"), (["--family", "snake"], "family"),
                        (["--min-joint-margin-deg", "90", "--theta-max-deg", "90"], "min_joint_margin_deg")):
-        assert main(["optimize", "--no-progress", "--starts", "2", "--local", "1", *argv, "-o", "x.json"]) == 2
+        try:
+            code = main(["optimize", "--no-progress", "--starts", "2", "--local", "1", *argv, "-o", "x.json"])
+        except SystemExit as stop:  # a flag the parser refuses
+            code = stop.code
+        assert code == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and word in err[0]
     with pytest.raises(ValueError, match="gradient"):

@@ -161,11 +161,15 @@ def test_cli(tmp_path, capsys):
                  "--steps", "24", "--quad", "2", "--linearization", "axes", "-o", str(png)]) == 0
     assert png.stat().st_size > 10000
     capsys.readouterr()
-    for argv, word in ((["optimize", "--theta-max", "180", "-o", "x.json"], "theta_max_deg"),
+    for argv, word in ((["optimize", "--theta-max", "180", "-o", "x.json"], "--theta-max"),
                        (["optimize", "--joints", "2", "-o", "x.json"], "joints"),
                        (["heightmap", "--space", "A_f,A_o", "-o", "x.png"], "space"),
                        (["heightmap", "--gait", str(out), "--k-f", "2", "-o", "x.png"], "k_f")):
-        assert main(argv) == 2
+        try:
+            code = main(argv)
+        except SystemExit as stop:  # a flag the parser refuses
+            code = stop.code
+        assert code == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and word in err[0]
 

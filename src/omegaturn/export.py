@@ -73,10 +73,11 @@ class CommandSettings:
         check_real("rate_hz", self.rate_hz, 0.0, 1e4, lo_open=True)
         check_int("cycles", self.cycles, 1, 10000)
         check_choice("layout", self.layout, ("pitch-yaw", "yaw"))
-        n = self.period_s * self.rate_hz
+        period, rate = float(self.period_s), float(self.rate_hz)
+        n = period * rate
         if not n >= MIN_SAMPLES_PER_CYCLE:
-            raise InputError(f"period_s x rate_hz: {n:.3g} samples per gait cycle ({self.period_s:.3g} s at "
-                             f"{self.rate_hz:.3g} Hz); at least {MIN_SAMPLES_PER_CYCLE} (raise either)")
+            raise InputError(f"rate_hz: {n:.3g} samples per gait cycle ({rate:.3g} Hz x period_s {period:.3g} s); "
+                             f"at least {MIN_SAMPLES_PER_CYCLE} (raise rate_hz or period_s)")
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from ._common import add_robot_file_arg, add_scheduler_arg, add_seed_arg, robot_spec_from_args, scheduler_from_args
+from ._common import add_robot_file_arg, add_scheduler_arg, add_seed_arg, int_arg, robot_spec_from_args, scheduler_from_args
 
 ORDER = 50
 
@@ -22,7 +22,7 @@ def register(sub):
                    help="coarser grids and budgets (a couple of minutes); the report says it is quick")
     p.add_argument("--method", choices=("direct", "height"), default="direct", help="gait optimizer (default direct)")
     add_seed_arg(p, help="seed of every study")
-    p.add_argument("--workers", type=int, default=None, metavar="INT", help="processes (default: all cores)")
+    p.add_argument("--workers", type=int_arg("--workers", 1, 1024), default=None, metavar="INT", help="processes (default: all cores)")
     p.add_argument("--cache", default=None, metavar="DIR",
                    help="cache folder (default OUTPUT/.cache; keyed by each job and the code that computes it)")
     p.add_argument("--no-mujoco", action="store_true", help="skip the physics-engine studies")
