@@ -108,9 +108,12 @@ def test_map_cache_hit_and_edited_entry_recomputed(tmp_path):
                                           (["--torque-limits-nm", "0"], "torque_limits_nm"),
                                           (["--peg-friction", "-1"], "peg_friction"),
                                           (["--maps", "servo,bogus"], "--maps"),
-                                          (["--trials", "0"], "trials")])
+                                          (["--trials", "0"], "--trials")])
 def test_bad_map_range_is_one_line_exit_2(tmp_path, capsys, flags, field):
-    rc = main(["compliance-map", "-o", str(tmp_path / "out"), "--no-progress"] + flags)
+    try:
+        rc = main(["compliance-map", "-o", str(tmp_path / "out"), "--no-progress"] + flags)
+    except SystemExit as stop:  # a flag the parser refuses
+        rc = stop.code
     err = capsys.readouterr().err.strip()
     assert rc == 2 and len(err.splitlines()) == 1 and field in err
     assert not (tmp_path / "out" / "cache").exists()  # nothing ran

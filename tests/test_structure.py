@@ -167,3 +167,15 @@ def test_every_kernel_compiles_through_the_one_decorator():
                     and node.attr in ("njit", "jit", "vectorize", "guvectorize"):
                 offenders.append(f"{path.relative_to(ROOT)}: numba.{node.attr}")
     assert not offenders, offenders
+
+
+def test_every_numeric_flag_is_checked_when_parsed():
+    """A flag read with plain ``int`` or ``float`` is checked later by the library, whose message
+    names the library's field and range, not the flag (a review: "k_o: 10.5 is out of range" for
+    ``--k-o-max 11``, a 64-bit range for ``--joints``); ``int_arg``/``real_arg`` name the flag and
+    its range, and ``tests/test_bad_input.py`` then tries bad numbers on every one of them."""
+    import re
+    bad = [f"{f.name}:{i}" for f in sorted((ROOT / "commands").glob("*.py"))
+           for i, line in enumerate(f.read_text().splitlines(), 1)
+           if re.search(r"type=(int|float)\b", line) and "SUPPRESS" not in line]
+    assert not bad, bad

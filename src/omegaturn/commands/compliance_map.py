@@ -8,7 +8,7 @@ ORDER = 42
 
 import json
 
-from ._common import (add_robot_file_arg, add_scheduler_arg, add_seed_arg, names_arg, robot_spec_from_args,
+from ._common import (add_robot_file_arg, add_scheduler_arg, add_seed_arg, int_arg, names_arg, real_arg, robot_spec_from_args,
                       scheduler_from_args, warn_line)
 from .mujoco import _floats, _require_sim, check_workers, progress_bar
 
@@ -27,8 +27,8 @@ def register(sub):
     p.add_argument("--maps", type=names_arg("--maps"), default=MAP_NAMES,
                    help="maps to run (default servo,spacing,gains,friction)")
     p.add_argument("--quick", action="store_true", help="coarse grids, 3 trials of 2 cycles per cell")
-    p.add_argument("--trials", type=int, default=None, help="trials per cell and mode (default 6; quick 3)")
-    p.add_argument("--cycles", type=int, default=None, help="cycles per trial (default 3; quick 2)")
+    p.add_argument("--trials", type=int_arg("--trials", 1, 1000), default=None, help="trials per cell and mode (default 6; quick 3)")
+    p.add_argument("--cycles", type=int_arg("--cycles", 1, 100), default=None, help="cycles per trial (default 3; quick 2)")
     add_seed_arg(p, help="seed of the start poses")
     g = p.add_argument_group("map axes (comma-separated)")
     g.add_argument("--kp-nm-per-rad", type=_floats("--kp-nm-per-rad"), default=None, help="servo map: stiffness")
@@ -43,9 +43,9 @@ def register(sub):
     g.add_argument("--damping-stiffness", type=_floats("--damping-stiffness"), default=None,
                    help="gains map: B = K (M = 1)")
     g.add_argument("--peg-friction", type=_floats("--peg-friction"), default=None, help="friction map: coefficients")
-    g.add_argument("--map-spacing-bl", type=float, default=None,
+    g.add_argument("--map-spacing-bl", type=real_arg("--map-spacing-bl", 0.1, 2.0), default=None,
                    help="peg spacing of the servo, gains and friction maps (default 0.3)")
-    p.add_argument("--workers", type=int, default=None, metavar="INT", help="parallel processes (default: all cores)")
+    p.add_argument("--workers", type=int_arg("--workers", 1, 1024), default=None, metavar="INT", help="parallel processes (default: all cores)")
     p.add_argument("--no-figures", action="store_true", help="JSON only")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_robot_file_arg(p, defaults_from_gait=False, note="; the omega turn runs with its joint count")

@@ -8,7 +8,7 @@ ORDER = 41
 import argparse
 import json
 
-from ._common import (add_robot_file_arg, add_scheduler_arg, add_seed_arg, quick_overrides, robot_spec_from_args,
+from ._common import (add_robot_file_arg, add_scheduler_arg, add_seed_arg, int_arg, quick_overrides, robot_spec_from_args,
                       scheduler_from_args, warn_line)
 
 from .mujoco import (_floats, _require_sim, add_control_args, add_sim_args, check_workers, control_from_args,
@@ -30,9 +30,9 @@ def register(sub):
     p.add_argument("--spacings-bl", dest="spacings", type=_floats("--spacings-bl"), default=None,
                    help="peg spacings in body lengths, comma-separated (default 0.2,0.3,0.4,0.5,0.6)")
     p.add_argument("--spacings", dest="spacings", type=_floats("--spacings-bl"), help=argparse.SUPPRESS)
-    p.add_argument("--trials", type=int, default=None, help="trials per spacing and mode (default 10)")
-    p.add_argument("--rock-trials", type=int, default=None, help="trials per gait on rock pile / hard ground (default 20; 4 with --quick)")
-    p.add_argument("--cycles", type=int, default=None, help="cycles per trial (default 3)")
+    p.add_argument("--trials", type=int_arg("--trials", 1, 100000), default=None, help="trials per spacing and mode (default 10)")
+    p.add_argument("--rock-trials", type=int_arg("--rock-trials", 1, 100000), default=None, help="trials per gait on rock pile / hard ground (default 20; 4 with --quick)")
+    p.add_argument("--cycles", type=int_arg("--cycles", 1, 10000), default=None, help="cycles per trial (default 3)")
     add_seed_arg(p, help="seed of the trials' start poses and rocks")
     p.add_argument("--quick", action="store_true", help="3 spacings, 4 trials of 2 cycles")
     p.add_argument("--no-figures", action="store_true", help="skip the figures and the animation")

@@ -9,7 +9,7 @@ import contextlib
 import json
 import sys
 
-from ._common import FIGURE_SUFFIXES, add_scheduler_arg, add_seed_arg, int_arg, output_path, scheduler_from_args
+from ._common import FIGURE_SUFFIXES, add_scheduler_arg, add_seed_arg, int_arg, output_path, real_arg, scheduler_from_args
 
 
 def _floats(name, n=None):
@@ -77,16 +77,16 @@ def sim_from_args(args, cycles: int):
 def add_sim_args(p):
     """Flags shared by ``mujoco`` and ``compliance-study``: time scales, servo, friction."""
     g = p.add_argument_group("simulation")
-    g.add_argument("--period-s", type=float, default=10.0, help="gait period in seconds (default 10: near quasi-static)")
+    g.add_argument("--period-s", type=real_arg("--period-s", 0.0, 1e4, lo_open=True), default=10.0, help="gait period in seconds (default 10: near quasi-static)")
     g.add_argument("--period", dest="period_s", type=float, help=argparse.SUPPRESS)  # old spelling
-    g.add_argument("--timestep-s", type=float, default=0.01, help="physics time step (default 0.01 s)")
-    g.add_argument("--control-hz", type=float, default=50.0, help="control rate (default 50 Hz)")
-    g.add_argument("--friction", type=float, default=None, help="ground friction coefficient (default 0.3)")
-    g.add_argument("--obstacle-friction", type=float, default=None, help="peg/rock friction (default 0.3)")
+    g.add_argument("--timestep-s", type=real_arg("--timestep-s", 0.0, 0.05, lo_open=True), default=0.01, help="physics time step (default 0.01 s)")
+    g.add_argument("--control-hz", type=real_arg("--control-hz", 0.0, 1e4, lo_open=True), default=50.0, help="control rate (default 50 Hz)")
+    g.add_argument("--friction", type=real_arg("--friction", 0.0, 10.0), default=None, help="ground friction coefficient (default 0.3)")
+    g.add_argument("--obstacle-friction", type=real_arg("--obstacle-friction", 0.0, 10.0), default=None, help="peg/rock friction (default 0.3)")
     g.add_argument("--cone", choices=("elliptic", "pyramidal"), default="elliptic",
                    help="friction cone (elliptic = isotropic Coulomb, default)")
-    g.add_argument("--torque-limit-nm", type=float, default=None, help="servo stall torque (default 1.5 N m)")
-    g.add_argument("--workers", type=int, default=None, metavar="INT",
+    g.add_argument("--torque-limit-nm", type=real_arg("--torque-limit-nm", 0.0, 1e3, lo_open=True), default=None, help="servo stall torque (default 1.5 N m)")
+    g.add_argument("--workers", type=int_arg("--workers", 1, 1024), default=None, metavar="INT",
                    help="parallel processes (default: all cores)")
     g.add_argument("--no-progress", action="store_true", help="no progress bar (none is drawn off a terminal)")
 
@@ -97,7 +97,7 @@ def add_control_args(p):
                    help="admittance gains as multiples of the identity (default the paper's 1,8,8)")
     g.add_argument("--nominal-deg", type=_floats("nominal-deg"), default=None, metavar="A_F,A_O",
                    help="constant nominal amplitudes (deg; the paper's 45,45); default: the gait's own")
-    g.add_argument("--deadband-nm", type=float, default=None, help="deadband on external torques (N m)")
+    g.add_argument("--deadband-nm", type=real_arg("--deadband-nm", 0.0, 1e3), default=None, help="deadband on external torques (N m)")
     g.add_argument("--torque-reference", choices=("baseline", "raw"), default=None,
                    help="external torque = -(servo torque - flat-ground baseline) (default) or -(servo torque)")
 
@@ -136,10 +136,10 @@ def register(sub):
     p.add_argument("--env", default="flat", help="environment: flat (default), pegboard, rockpile")
     from ._common import add_robot_file_arg
     add_robot_file_arg(p)
-    p.add_argument("--spacing-bl", type=float, default=None, help="peg spacing, centre to centre (body lengths)")
-    p.add_argument("--peg-diameter-m", type=float, default=None, help="peg diameter (m; default 0.025)")
-    p.add_argument("--rock-diameter-bl", type=float, default=None, help="mean rock diameter (body lengths; default 0.3)")
-    p.add_argument("--cycles", type=int, default=3, help="gait cycles per trial (default 3)")
+    p.add_argument("--spacing-bl", type=real_arg("--spacing-bl", 0.0, 10.0, lo_open=True), default=None, help="peg spacing, centre to centre (body lengths)")
+    p.add_argument("--peg-diameter-m", type=real_arg("--peg-diameter-m", 0.0, 1.0, lo_open=True), default=None, help="peg diameter (m; default 0.025)")
+    p.add_argument("--rock-diameter-bl", type=real_arg("--rock-diameter-bl", 0.0, 5.0, lo_open=True), default=None, help="mean rock diameter (body lengths; default 0.3)")
+    p.add_argument("--cycles", type=int_arg("--cycles", 1, 1000), default=3, help="gait cycles per trial (default 3)")
     p.add_argument("--trials", type=int_arg("--trials", 1, 100000), default=1, help="seeded trials, 1 to 100000 (default 1)")
     add_seed_arg(p, help="seed of the trials' start poses and rocks")
     p.add_argument("--compliant", action="store_true", help="compliant omega turn: admittance control, eq. (6)")

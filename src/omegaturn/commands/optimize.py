@@ -15,7 +15,7 @@ import json
 import sys
 
 from .._validate import check_int
-from ._common import add_scheduler_arg, add_seed_arg, add_solver_args, int_arg, scheduler_from_args, solver_settings
+from ._common import add_scheduler_arg, add_seed_arg, add_solver_args, int_arg, real_arg, scheduler_from_args, solver_settings
 from .heightmap import add_output_arg, add_robot_args, joints_from_args, output_path, robot_from_args
 
 
@@ -35,9 +35,9 @@ def register(sub):
     p.add_argument("--workers", type=int_arg("--workers", 1, 1024), default=None, help="processes for the local runs (default 1)")
     p.add_argument("--starts", type=int_arg("--starts", 1, 100000), default=None, help="starts, a scrambled Sobol set, every one screened (default 48; 96 in a granular medium)")
     p.add_argument("--local", type=int_arg("--local", 1, 10000), default=None, help="screened starts refined at full resolution (default 4; 6 in a granular medium)")
-    p.add_argument("--min-joint-margin-deg", type=float, default=None, metavar="DEG",
+    p.add_argument("--min-joint-margin-deg", type=real_arg("--min-joint-margin-deg", 0.0, 180.0), default=None, metavar="DEG",
                    help="required margin to the joint limit at every instant (default 0)")
-    p.add_argument("--min-clearance-m", type=float, default=None, metavar="M",
+    p.add_argument("--min-clearance-m", type=real_arg("--min-clearance-m", 0.0, 1.0), default=None, metavar="M",
                    help="required self-collision clearance at every instant (default 0)")
     p.add_argument("--predictions", action="store_true",
                    help="also compute the height-function predictions on the three sub-shape spaces "
