@@ -98,3 +98,23 @@ def test_max_step_joint_outside_its_range_is_one_line(value):
     from omegaturn._validate import InputError
     with pytest.raises(InputError, match=r"^max_step_joint"):
         SolverSettings(max_step_joint=value)
+
+
+def test_still_steps_are_not_solved_at_a_zero_smoothing_speed():
+    # A step where the shape does not change is still (its answer is 0); the nonconvex Newton
+    # solved it anyway at a zero smoothing speed, got 0/0 (a RuntimeWarning from media/coulomb.py),
+    # and its NaN went through every continuation and restart: an anisotropic turn's 65-step
+    # schedule took 35 s instead of 0.03 s (`omegaturn turn --medium anisotropic --steps 32
+    # --quad 6`, a review). A segment at amplitude scale 0 is still throughout.
+    import warnings
+
+    from omegaturn import TwoWave
+    from omegaturn.media import AnisotropicCoulomb
+    from omegaturn.schedule import Schedule, Segment, simulate_schedule
+    sched = Schedule((Segment(TwoWave.example(), 1, scale=0.0), Segment(TwoWave.example(), 1)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        res = simulate_schedule(sched, medium=AnisotropicCoulomb(), solver=SolverSettings(n_steps=32, n_quad=6))
+    assert res.converged
+    first = res.s <= 2 * np.pi  # the still cycle
+    assert np.ptp(res.heading[first]) < 1e-12 and np.ptp(res.com[first], axis=0).max() < 1e-12

@@ -258,6 +258,10 @@ def _solve_iterative(law, el, solver, xi0):
     """Convex laws by dissipation minimization, the others by the globalized Newton iteration."""
     speed, length = problem_scales(el.p, el.u, el.w)
     still = speed <= 1e-14 * length  # no shape change: the body does not move
+    # a still step's answer is 0 (set below); solved at a zero smoothing speed it is 0/0, and its
+    # NaN sent the nonconvex Newton through every continuation and restart (an anisotropic turn's
+    # 65-step schedule took 35 s instead of 0.03 s): solve it at the body's length scale instead
+    speed = np.where(still, length, speed)
     xi = viscous_start(el.p, el.u, el.w) if xi0 is None else np.array(xi0, dtype=float)
     schedule = _law_schedule(law, solver)
     handled = False
