@@ -3,6 +3,7 @@ Tornado server on 127.0.0.1 unless a host is given."""
 
 from __future__ import annotations
 
+import signal
 import threading
 
 from .app import ExplorerApp
@@ -51,7 +52,6 @@ def serve(inputs: ExplorerInputs | None = None, *, port: int = 5006, host: str =
     local = host in ("127.0.0.1", "localhost", "::1")
     origins = [f"localhost:{port}", f"127.0.0.1:{port}"] + ([] if local else [f"{host}:{port}", "*"])
     url = f"http://{'[::1]' if host == '::1' else host}:{port}/"
-    import signal
     ours = signal.getsignal(signal.SIGINT)
     server = pn.serve({"/": page}, port=port, address=host, show=False, title="omegaturn explorer",
                       websocket_origin=origins, start=False, verbose=False, print_url=False)

@@ -47,8 +47,8 @@ class SolverSettings:
         omega turn moves 12.7 deg per step at the default 64.
     refine : bool
         Let :func:`~omegaturn.quasistatic.simulate` double ``n_steps`` (up to ``max_steps``) until
-        ``max_step_turn`` and ``max_step_joint`` hold; when False, or at ``max_steps``, a coarser result is returned
-        marked ``resolved = False`` with a message.
+        ``max_step_turn`` and ``max_step_joint`` hold; when False, or at ``max_steps``, a coarser
+        result is returned marked ``resolved = False`` with a message.
     max_steps : int
         Upper limit of the refinement.
     n_quad : int
@@ -128,6 +128,7 @@ class SolverSettings:
             return (f"a joint moves {math.degrees(joint):.1f} deg in one of the {n_steps} time steps per "
                     f"cycle (limit {math.degrees(self.max_step_joint):.1f} deg)")
         return None
+
 
 def schedule_of(stages, tol, max_iter):
     """The smoothing-stage schedule shared by every solver path (numpy and compiled).

@@ -310,7 +310,7 @@ def row_numbers(task: TurnTask, gait, robot: Robot) -> dict:
 #: How far a reused row's numbers may lie from :func:`gait_numbers` of its stored gait: the gait
 #: is stored in degrees (``to_file_dict``), whose round trip moves the parameters by ~1e-15
 #: relative, the rotation by ~1e-12 deg and the others by ~1e-13; an edited number moves by far more.
-_ROW_TOLERANCE = {"rotation_deg": RESIMULATION_TOLERANCE_DEG, "abs_rotation_deg": RESIMULATION_TOLERANCE_DEG,
+_ROW_TOLERANCE = {"abs_rotation_deg": RESIMULATION_TOLERANCE_DEG,  # rotation_deg: checked first, its own line
                   "displacement_bl": 1e-9, "max_abs_joint_deg": 1e-6, "margins.joint_limit_margin_deg": 1e-6,
                   "margins.self_collision_clearance_m": 1e-9, "margins.max_abs_joint_deg": 1e-6,
                   "margins.n_phase": 0.0}
