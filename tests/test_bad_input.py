@@ -399,10 +399,12 @@ NUMERIC_FLAGS = _numeric_flags()
 _MORE_FLAG_VALUES = pytest.mark.slow(reason="every numeric flag of every command again")
 
 
-@pytest.mark.parametrize("value", ["abc", *(pytest.param(v, marks=_MORE_FLAG_VALUES) for v in ("nan", "1e400", "9" * 400))])
+@pytest.mark.parametrize("value", ["abc", "-inf", *(pytest.param(v, marks=_MORE_FLAG_VALUES)
+                                                    for v in ("nan", "1e400", "9" * 400, "-1e400"))])
 def test_a_bad_number_for_any_flag_is_one_line_naming_the_flag(capsys, value):
     """Through the command line, every number-reading flag of every command (no bare int or float
-    type is left: tests/test_cli_simulate.py)."""
+    type is left: tests/test_cli_simulate.py). argparse took "-inf" after a flag for another flag
+    ("expected one argument", no range): now the flag's own check answers, with its range."""
     assert len(NUMERIC_FLAGS) > 80
     for command, flag, kind in NUMERIC_FLAGS:
         try:
@@ -412,6 +414,19 @@ def test_a_bad_number_for_any_flag_is_one_line_naming_the_flag(capsys, value):
         err = capsys.readouterr().err
         assert code == 2 and err.count("\n") == 1 and flag in err, (command, flag, err)
         assert err.startswith("omegaturn: error: argument "), (command, flag, err)
+        if value.startswith("-"):
+            assert "range" in err, (command, flag, err)
+
+
+@pytest.mark.parametrize("argv", [["optimize", "--k-o", "-1e-3"], ["plan", "--start", "-1,-2e-1,nan", "--goal", "1,0"],
+                                  ["turn", "--angle", "-1e-12", "--gait", "g.json"]])
+def test_negative_numbers_and_lists_are_values_not_flags(capsys, argv):
+    """Each is read by its flag's check (its message), not refused as a missing argument."""
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and err.count("\n") == 1 and "expected one argument" not in err, err
+    assert err.startswith(f"omegaturn: error: argument {argv[1]}: "), err
 
 
 @pytest.mark.parametrize("value", ["0", "400", "nan", "a", "45,,90", "", "1e400"])

@@ -229,3 +229,22 @@ def test_every_typed_flag_names_what_it_expects_on_bad_input(capsys):
                 checked += 1
                 assert "invalid" not in msg or " value: " not in msg, (name, a.option_strings, bad, msg)
     assert checked > 100  # the sweep reached the typed flags of every command
+
+
+def test_simulate_says_when_the_file_was_optimized_in_another_medium(tmp_path, capsys, examples_dir):
+    """`optimize --medium granular -o g.json` then `simulate g.json` printed the Coulomb rotation
+    (+49.96 deg against the optimizer's +75.32) without a word (review 2026-12-25)."""
+    from omegaturn.media import parse_medium
+    d = json.loads((examples_dir / "omega_turn.json").read_text())
+    d["optimization"] = {"objective_deg": 57.0, "medium": parse_medium("granular").describe()}
+    g = tmp_path / "g.json"
+    g.write_text(json.dumps(d))
+    assert main(["simulate", str(g)]) == 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("omegaturn: warning: the gait was optimized in granular "
+                                                   "(plastic-6mm)") and "simulated in coulomb" in err
+    assert main(["simulate", str(g), "--medium", "granular", "--json"]) == 0
+    out = capsys.readouterr()
+    assert out.err == "" and json.loads(out.out)["rotation_deg_per_cycle"] == pytest.approx(57.24, abs=0.01)
+    assert main(["simulate", str(examples_dir / "omega_turn.json")]) == 0  # no optimization section
+    assert capsys.readouterr().err == ""

@@ -195,6 +195,32 @@ def test_workers_give_the_same_result_and_counts():
     assert one.n_evaluations == two.n_evaluations  # counted in the runs, not summed from workers
 
 
+def test_worker_count_does_not_change_the_count_with_checkpoints():
+    """The checkpoints simulated every run so far after each batch of ``workers`` runs, so the
+    evaluation count of one search depended on the worker count (1326 vs 1322, review 2026-12-25)."""
+    robot = Robot(n_joints=6, theta_max=60 * DEG)
+    fam = OffsetFamily.for_robot(robot, k=1.5)
+    small = OptimizeSettings(**{**FAST.__dict__, "n_local": 3})
+    res = [maximize_turning(fam, robot, seed=5, optimizer=OptimizeSettings(**{**small.__dict__, "workers": w}),
+                            solver=SOLVER, checkpoint=lambda g, r, note: None) for w in (1, 2)]
+    assert len(res[0].history["runs"]) == 3  # batches of 1, 1, 1 and of 2, 1
+    assert res[0].gait == res[1].gait and res[0].n_evaluations == res[1].n_evaluations
+
+
+def test_the_best_start_is_written_before_the_screens():
+    """Ctrl-C during the screens (most of a search) kept nothing: the first checkpoint came after
+    them (review 2026-12-25: 16.5 s into a 19.2 s granular search)."""
+    robot = Robot(n_joints=6, theta_max=90 * DEG)
+    events = []
+    design.optimize_two_wave(robot, k_f=1.5, k_o=1.0, seed=0, solver=SOLVER,
+                             optimizer=OptimizeSettings(n_starts=6, n_screen=6, n_local=2, max_iter=10,
+                                                        phase_samples=32, verify_samples=512),
+                             progress=lambda d, n, note: events.append(("progress", note)),
+                             checkpoint=lambda g, r, note: events.append(("checkpoint", note)))
+    screened = next(i for i, (kind, note) in enumerate(events) if kind == "progress" and "screening" in note)
+    assert ("checkpoint", "best start") in events[:screened], events
+
+
 def test_deprecated_settings_alias_warns_and_means_optimizer():
     robot = Robot(n_joints=6, theta_max=60 * DEG)
     fam = OffsetFamily.for_robot(robot, k=1.5)

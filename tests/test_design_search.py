@@ -2,6 +2,8 @@
 never worse than its best start or any local run, the record says which start won and how many
 distinct local optima were found, and the optimize command's exits (2 bad input, 3 no gait)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -114,6 +116,14 @@ def test_cli_no_feasible_gait_is_exit_3_and_no_file(tmp_path, capsys, monkeypatc
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no feasible gait" in err[0]
     assert not out.exists()
+    # the folders made for the output go again, the user's own stays (review 2026-12-25: an
+    # exit 3 left sub/dir/ behind)
+    (tmp_path / "mine").mkdir()
+    assert main(["optimize", "--no-progress", "-o", str(tmp_path / "mine" / "sub" / "dir" / "g.json")]) == 3
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["mine"]
+    assert main(["simulate", str(Path(__file__).parent.parent / "examples" / "omega_turn.json"),
+                 "--frames", str(tmp_path / "mine" / "new" / "f.png")]) == 0  # written: kept
+    assert (tmp_path / "mine" / "new" / "f.png").exists()
 
 
 def test_cli_bad_optimizer_input_is_one_line(capsys):
@@ -126,6 +136,13 @@ def test_cli_bad_optimizer_input_is_one_line(capsys):
         assert code == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and word in err[0]
+    # with the progress bar on (no --no-progress): a limit too tight for the search's safety margin
+    # is found before the search starts, so stderr holds the one line and no bar
+    for argv, word in ((["--theta-max-deg", "0.001"], "theta_max_deg: 0.001 deg admits no gait"),
+                       (["--min-joint-margin-deg", "89.999", "--theta-max-deg", "90"], "min_joint_margin_deg: 89.999")):
+        assert main(["optimize", "--starts", "2", "--local", "1", *argv, "-o", "x.json"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "\r" not in err and err.startswith("omegaturn: error: ") and word in err
     with pytest.raises(ValueError, match="gradient"):
         OptimizeSettings(gradient="adjoint")
     with pytest.raises(ValueError, match="n_screen"):
@@ -230,6 +247,10 @@ def test_granular_budget_screens_every_start_in_full_mode_only():
     assert off.n_screen == off.n_starts == OptimizeSettings().n_starts and off.n_local == OptimizeSettings().n_local
     assert optimizer_budget(True, "granular", "offset") == quick
     assert optimizer_budget(False, None, "offset") == OptimizeSettings()
+    # hard ground: quick mode searches with the full budget, so the conditions both modes hold get
+    # the same optimum (docs/concepts/optimizer.md, Budgets; a smaller one missed by 2-10 deg)
+    for family in ("two-wave", "offset"):
+        assert optimizer_budget(True, None, family) == optimizer_budget(False, None, family) == OptimizeSettings()
 
 
 def test_cli_optimize_takes_the_granular_budget_except_what_the_user_gave():

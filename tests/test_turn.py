@@ -108,9 +108,11 @@ def test_cli_turn_writes_a_verified_schedule(tmp_path, capsys):
     assert abs(d["turn"]["error_deg"]) <= 0.02
     assert simulate_schedule(sched, robot).heading_change_deg == pytest.approx(-100, abs=0.02)
     capsys.readouterr()
-    assert main(["turn", "--angle", "0", "--gait", str(g), "-o", str(tmp_path / "z.json")]) == 2
+    with pytest.raises(SystemExit) as stop:  # refused when parsed, naming the flag
+        main(["turn", "--angle", "0", "--gait", str(g), "-o", str(tmp_path / "z.json")])
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "non-zero" in err
+    assert stop.value.code == 2 and err.count("\n") == 1 and err.startswith("omegaturn: error: argument --angle: 0 ")
+    assert "non-zero" in err
     assert not (tmp_path / "z.json").exists()
 
 

@@ -18,7 +18,23 @@ from pathlib import Path
 
 from ._validate import InputError, show
 
-__all__ = ["write_text", "write_bytes", "atomic_path", "check_output_file", "check_output_dir"]
+__all__ = ["write_text", "write_bytes", "atomic_path", "check_output_file", "check_output_dir",
+           "remove_created_empty_folders"]
+
+#: The folders :func:`check_output_dir` created in this process, outermost first, so that a command
+#: that ends without writing into them (bad input found later, no feasible gait, Ctrl-C) does not
+#: leave them behind empty (:func:`remove_created_empty_folders`, called by the command line).
+_CREATED: list[Path] = []
+
+
+def remove_created_empty_folders() -> None:
+    """Remove, innermost first, each folder :func:`check_output_dir` created that is still empty
+    (``rmdir`` removes nothing else: a folder holding anything stays), and forget them all."""
+    while _CREATED:
+        try:
+            _CREATED.pop().rmdir()
+        except OSError:
+            pass
 
 
 def _reason(e: OSError) -> str:
@@ -38,10 +54,12 @@ def check_output_dir(path, *, name: str = "output") -> Path:
                 raise InputError(f"{name}: {show(str(p))} lies below {show(str(parent))}, which is a file")
     except OSError as e:  # a name longer than the system takes (exists() passes ENAMETOOLONG on)
         raise InputError(f"{name}: cannot use folder {show(str(p))}: {_reason(e)}") from None
+    missing = [f for f in (p, *p.parents) if not f.exists()]
     try:
         p.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise InputError(f"{name}: cannot create folder {show(str(p))}: {_reason(e)}") from None
+    _CREATED.extend(reversed(missing))
     if not os.access(p, os.W_OK | os.X_OK):
         raise InputError(f"{name}: folder {show(str(p))} is not writable")
     try:  # the permission bits are not the whole story (/proc, /sys, a read-only mount, root)

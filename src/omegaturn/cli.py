@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 
 from ._validate import InputError, show
@@ -43,7 +44,19 @@ EXIT_NOT_CONVERGED = 3
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a pipe closed by its reader
 
 
+_NUMBER = r"(?:(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|inf|infinity|nan)"
+#: A value, not a flag: a negative number or a comma-separated list that starts with one ("-1,0.5,0").
+_NEGATIVE_NUMBER = re.compile(rf"^-{_NUMBER}(?:,\s*[-+]?{_NUMBER})*$", re.IGNORECASE)
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        # argparse reads "-inf", "-1e-3" or "-.5e2" after a flag as another flag ("expected one
+        # argument"; its own matcher knows only -12 and -1.5): every negative number is a value
+        # here, so that the flag's type names the allowed range (no flag of ours looks like one)
+        self._negative_number_matcher = _NEGATIVE_NUMBER
+
     def error(self, message):  # one line, exit 2, no usage dump
         # argparse's own messages quote the value in full ("invalid choice: '...'"): cut as show() does
         import re
@@ -117,13 +130,16 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:  # a Ctrl-C before the handlers below exist (the first ~40 ms)
         sys.stderr.write("omegaturn: interrupted\n")
         return 130
+    _forget_created_folders(remove=False)  # a caller's earlier main([...]) kept its folders
     try:
         with _signals.command_signals() as record:  # SIGTERM (kill, a batch scheduler's time limit) as Ctrl-C
             rc = _main(argv)
     except KeyboardInterrupt:
         word, code = _signals.how_stopped()
         sys.stderr.write(f"omegaturn: {word}\n")
+        _forget_created_folders(remove=True)
         return code
+    _forget_created_folders(remove=rc != 0)
     # an interrupt that arrived and was dropped on the way (not one a command handled and said)
     late = _signals.swallowed(record)
     if late is not None and rc not in (_signals.EXIT_INTERRUPTED, _signals.EXIT_TERMINATED):
@@ -133,6 +149,17 @@ def main(argv=None) -> int:
         _signals.exit_quietly_on_signal()
         _signals.exit_now(rc)
     return rc
+
+
+def _forget_created_folders(*, remove: bool) -> None:
+    """After a command that failed (``remove``), the output folders it created and left empty go
+    (:func:`omegaturn._fsio.remove_created_empty_folders`); either way they are forgotten."""
+    fsio = sys.modules.get("omegaturn._fsio")  # not imported: no folder was created
+    if fsio is None:
+        return
+    if remove:
+        fsio.remove_created_empty_folders()
+    fsio._CREATED.clear()
 
 
 def _main(argv) -> int:

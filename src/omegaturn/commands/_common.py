@@ -46,7 +46,8 @@ def int_arg(flag: str, lo: int, hi: int | None = None):
             except ValueError:
                 f = math.nan
             if not f.is_integer():
-                raise _ArgError(f"expected an integer, got {text[:40]!r}") from None
+                rng = f"[{lo}, {hi if hi is not None else 'inf'}]"
+                raise _ArgError(f"expected an integer, got {text[:40]!r}; allowed range {rng}") from None
             v = int(f)
         try:
             return check_int(flag, v, lo, hi)
@@ -131,7 +132,7 @@ def finite_arg():
         except ValueError:
             raise _ArgError(f"expected a number, got {text[:40]!r}") from None
         if not math.isfinite(v):
-            raise _ArgError(f"expected a finite number, got {text[:40]!r}")
+            raise _ArgError(f"expected a finite number, got {text[:40]!r}; allowed range (-inf, inf)")
         return v
     parse.__name__ = "number"
     return parse

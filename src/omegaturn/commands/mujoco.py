@@ -78,7 +78,8 @@ def add_sim_args(p):
     """Flags shared by ``mujoco`` and ``compliance-study``: time scales, servo, friction."""
     g = p.add_argument_group("simulation")
     g.add_argument("--period-s", type=real_arg("--period-s", 0.0, 1e4, lo_open=True), default=10.0, help="gait period in seconds (default 10: near quasi-static)")
-    g.add_argument("--period", dest="period_s", type=float, help=argparse.SUPPRESS)  # old spelling
+    g.add_argument("--period", dest="period_s", type=real_arg("--period", 0.0, 1e4, lo_open=True),
+                   help=argparse.SUPPRESS)  # old spelling
     g.add_argument("--timestep-s", type=real_arg("--timestep-s", 0.0, 0.05, lo_open=True), default=0.01, help="physics time step (default 0.01 s)")
     g.add_argument("--control-hz", type=real_arg("--control-hz", 0.0, 1e4, lo_open=True), default=50.0, help="control rate (default 50 Hz)")
     g.add_argument("--friction", type=real_arg("--friction", 0.0, 10.0), default=None, help="ground friction coefficient (default 0.3)")

@@ -69,19 +69,28 @@ def _settings(args):
 
 
 def _progress_bar(args):
-    """(progress callback, bar) drawn on stderr, or (None, None)."""
+    """(progress callback, close) of a bar drawn on stderr from the search's first report on (so
+    that bad input found before the search starts gets its one line and no bar), or (None, None)."""
     if args.no_progress:
         return None, None
-    from tqdm import tqdm
-    bar = tqdm(total=1, desc=f"optimize ({args.method})", unit="step", file=sys.stderr, leave=False)
+    bars: list = []
 
     def progress(done, total, note):
+        if not bars:
+            from tqdm import tqdm
+            bars.append(tqdm(total=total, desc=f"optimize ({args.method})", unit="step", file=sys.stderr,
+                             leave=False))
+        bar = bars[0]
         bar.total = total
         bar.n = done
         bar.set_postfix_str(note, refresh=False)
         bar.refresh()
 
-    return progress, bar
+    def close():
+        for bar in bars:
+            bar.close()
+
+    return progress, close
 
 
 def _writer(path, robot, args, written: list):
@@ -148,7 +157,7 @@ def run(args) -> int:
     solver = solver_settings(args)
     output_path(args)
     written: list = []
-    progress, bar = _progress_bar(args)
+    progress, close_bar = _progress_bar(args)
     try:
         with scheduler_from_args(args) as cluster:  # the direct method's local runs go to the cluster
             if cluster is not None:
@@ -158,16 +167,17 @@ def run(args) -> int:
                                     optimizer=optimizer, solver=solver, progress=progress,
                                     checkpoint=_writer(args.output, robot, args, written))
     except KeyboardInterrupt:
-        if bar is not None:
-            bar.close()
+        if close_bar is not None:
+            close_bar()
         where = (f"the best gait so far is in {args.output}" if written
                  else "no feasible gait had been found; nothing written")
         from .._signals import how_stopped
         word, code = how_stopped()
         sys.stderr.write(f"omegaturn: {word}: {where}\n")
         return code
-    if bar is not None:
-        bar.close()
+    finally:
+        if close_bar is not None:
+            close_bar()
     if not res.feasible:
         sys.stderr.write(f"omegaturn: no feasible gait: {res.message}\n")
         return 3

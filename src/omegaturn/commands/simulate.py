@@ -47,6 +47,26 @@ def _check_outputs(args):
                 raise InputError("--animate: writing .mp4 needs ffmpeg on the PATH; give a .gif file")
 
 
+def _optimized_elsewhere(path, law) -> str | None:
+    """What to say when the gait file records (``optimization.medium``, written by ``omegaturn
+    optimize``) another medium than the one simulated: its rotation is then not the optimizer's."""
+    from ..io import read_json_file
+    rec = read_json_file(path, what="gait file").get("optimization")
+    med = rec.get("medium") if isinstance(rec, dict) else None
+    if not isinstance(med, dict) or not med:
+        return None
+    here = json.loads(json.dumps(law.describe()))
+    if here == med:
+        return None
+
+    def name(d):
+        preset = d.get("preset")
+        return f"{d.get('medium')!s:.40}" + (f" ({preset!s:.40})" if preset else "")
+
+    return (f"the gait was optimized in {name(med)} (its file's optimization.medium) and is simulated in "
+            f"{name(here)}; give --medium to simulate it in the medium it was optimized for")
+
+
 def run(args) -> int:
     from ..io import load_gait
     from ..media import parse_medium
@@ -60,7 +80,11 @@ def run(args) -> int:
         return simulate_schedule_command(args)
     gait, robot = load_gait(args.gait)
     robot = robot_from_args(args, robot)
-    res = simulate(gait, robot, parse_medium(args.medium), solver=solver_settings(args), cycles=args.cycles)
+    law = parse_medium(args.medium)
+    note = _optimized_elsewhere(args.gait, law)
+    if note:
+        sys.stderr.write(f"omegaturn: warning: {note}\n")
+    res = simulate(gait, robot, law, solver=solver_settings(args), cycles=args.cycles)
     m = res.metrics()
     if args.save is not None:
         save_result(res, args.save, flag="--save")

@@ -4,8 +4,19 @@ from __future__ import annotations
 
 ORDER = 41
 
-from ._common import (add_output_arg, add_robot_args, add_solver_args, int_arg, names_arg, only_with, output_path,
-                      real_arg, robot_from_args, solver_settings)
+from ._common import (_ArgError, add_output_arg, add_robot_args, add_solver_args, int_arg, names_arg, only_with,
+                      output_path, real_arg, robot_from_args, solver_settings)
+
+
+def _angle_arg(text: str) -> float:
+    """``--angle``: a number in [-36000, 36000] deg, not 0 (no turn to plan)."""
+    v = real_arg("--angle", -36000.0, 36000.0, unit="deg")(text)
+    if abs(v) < 1e-9:
+        raise _ArgError("0 needs no turn; give a non-zero angle in [-36000, 36000] deg")
+    return v
+
+
+_angle_arg.__name__ = "number"
 
 
 def register(sub):
@@ -15,7 +26,7 @@ def register(sub):
                                    "(transitions included) equals --angle. The turning gait is --gait FILE, or "
                                    "the curves --kinds of --atlas FILE. Writes a schedule file (omegaturn "
                                    "simulate/mujoco/export read it). Exit 0: done; 2: bad input; 3: not converged.")
-    p.add_argument("--angle", type=real_arg("--angle", -36000.0, 36000.0, unit="deg"), required=True,
+    p.add_argument("--angle", type=_angle_arg, required=True,
                    metavar="DEG", help="heading change in degrees, counter-clockwise positive (e.g. 135, -270)")
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--gait", metavar="JSON", help="turning gait file (full amplitude)")

@@ -321,7 +321,7 @@ def _local_runs(problem: Problem, jobs, progress, total: int, checkpoint) -> lis
                 ) if progress else None
         runs.extend(_run_locally(problem, chunk, workers, note))
         if checkpoint:
-            checkpoint(runs)
+            checkpoint(runs[done0:], done0)
     for run, (i, _) in zip(runs, jobs):
         run["start"] = i
     return runs
@@ -347,13 +347,13 @@ def _checkpointer(problem: Problem, checkpoint, best_start, tally: Tally):
     if best_start:
         checkpoint(problem.family.gait(best_start[0]), float(best_start[1]), "best start")
 
-    def after(runs):
-        xs = [np.asarray(r["x"]) for r in runs]
+    def after(new, first):  # one batch's runs, each simulated once whatever the worker count
+        xs = [np.asarray(r["x"]) for r in new]
         rot, ok = problem.rotation(problem.gaits(xs), tally)
         for k, (x, r, c) in enumerate(zip(xs, rot, ok)):
             if c and abs(r) > state["value"] + 1e-12:
                 state["value"] = abs(r)
-                checkpoint(problem.family.gait(x), float(r), f"after local run {k + 1}")
+                checkpoint(problem.family.gait(x), float(r), f"after local run {first + k + 1}")
 
     return after
 
@@ -444,13 +444,14 @@ def _maximize(make_gait, robot, *, bounds, x0s, medium, seed, optimizer, solver,
     order = good[np.argsort(-np.abs(rot[good]), kind="stable")]
     final, jobs = _verified_starts(problem, X, rot, order)
     best_start = next(((f[2], rot[f[1]]) for f in final if np.array_equal(f[2], X[f[1]])), None)
+    after_runs = _checkpointer(problem, checkpoint, best_start, tally)  # the best start, before the screens
     screens = []
     if optimizer.n_screen > optimizer.n_local and (problem.use_exact_gradient or optimizer.screen_fd):
         screens = _screen(problem, X, rot, order)
         jobs = _refine_jobs(problem, screens) or jobs
         if progress:
             progress(1, total, f"{len(screens)} screening runs")
-    runs = _local_runs(problem, jobs, progress, total, _checkpointer(problem, checkpoint, best_start, tally))
+    runs = _local_runs(problem, jobs, progress, total, after_runs)
     for run in runs:
         run["start_deg"] = float(np.degrees(rot[run["start"]]))
     return _outcome(problem, starts, runs, final, tally, t0, _screen_records(screens))

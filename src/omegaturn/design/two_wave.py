@@ -177,12 +177,19 @@ def _check_requirements(problem: Problem):
     C = problem.constraints([straight])[0]
     W = problem.windows
     if C[:W].min() < 0:
-        raise InputError(f"min_joint_margin_deg: {np.degrees(s.min_joint_margin):g} deg admits no gait "
-                         f"(theta_max_deg is {problem.robot.theta_max_deg:g})")
+        from .problem import SAFETY_RAD
+        margin, th, safety = np.degrees(s.min_joint_margin), problem.robot.theta_max_deg, np.degrees(SAFETY_RAD)
+        if s.min_joint_margin > 0:  # the margin asked for is what leaves no room
+            raise InputError(f"min_joint_margin_deg: {margin:g} deg admits no gait under theta_max_deg {th:g}: "
+                             f"it must stay below {th - safety:.6g} deg (the search keeps {safety:.2g} deg more)")
+        raise InputError(f"theta_max_deg: {th:g} deg admits no gait: it must exceed {margin + safety:.3g} deg "
+                         f"(min_joint_margin_deg {margin:g} plus the search's safety margin {safety:.2g} deg)")
     if C[W:].min() < 0:
+        from .problem import SAFETY_M
         m = gait_margins(straight, problem.robot, n_phase=64)
-        raise InputError(f"min_clearance_m: {s.min_clearance_m:g} m admits no gait (even the straight "
-                         f"body has only {m.clearance:.4g} m)")
+        raise InputError(f"min_clearance_m: {s.min_clearance_m:g} m admits no gait: it must stay below "
+                         f"{m.clearance - SAFETY_M:.4g} m (the straight body's clearance {m.clearance:.4g} m, less the "
+                         f"search's safety margin {SAFETY_M:g} m)")
 
 
 def _file_form(family: TwoWaveFamily, x) -> TwoWave:
