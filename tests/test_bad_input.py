@@ -486,6 +486,20 @@ def test_a_full_disk_is_one_line_naming_the_file(tmp_path, capsys, examples_dir)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["full.png"]  # no temporary file left
 
 
+@pytest.mark.parametrize("command", ["compliance-map", "compliance-study"])
+def test_a_file_where_the_trial_cache_goes_is_refused_before_any_trial(tmp_path, capsys, command):
+    """Review 2026-12-25: compliance-map ran its trials, warned 12 times that each cache entry was
+    unreadable, then refused: 13 lines after the work. Now one line before it."""
+    pytest.importorskip("mujoco")
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "cache").write_text("the user's\n")
+    code = main([command, "-o", str(tmp_path / "out"), "--quick", "--no-figures", "--workers", "1", "--no-progress"])
+    err = capsys.readouterr().err  # one line: no trial ran (each would have warned about the cache)
+    assert code == 2 and err.count("\n") == 1 and err.startswith("omegaturn: error: cache: ")
+    assert err.endswith(" exists and is not a folder\n")
+    assert (tmp_path / "out" / "cache").read_text() == "the user's\n" and sorted(os.listdir(tmp_path / "out")) == ["cache"]
+
+
 @pytest.mark.parametrize("argv, needle", [
     (["peg-map", "-o", "OUT", "--gaits", "omega,omega"], "--gaits: 'omega' given twice"),  # ran every trial twice
     (["peg-map", "-o", "OUT", "--gaits", ""], "--gaits: expected comma-separated names"),  # ran every gait
@@ -575,3 +589,67 @@ def test_flags_a_review_found_unchecked_are_one_line(tmp_path, capsys, argv, nee
     line = _one_line(capsys.readouterr().err)
     assert needle in line, line
     assert not any(tmp_path.iterdir())  # refused before any work or output
+
+
+def _review_cases(tmp):
+    """(argv, needle) of what a review found going past the checks (2026-12-25): tracebacks,
+    lines over a screen, several lines. Each is now one line naming the field, exit 2."""
+    ex = Path(__file__).resolve().parent.parent / "examples"
+    gait = json.loads((ex / "omega_turn.json").read_text())
+    (tmp / "mass.json").write_text(json.dumps(dict(gait, link_mass_kg=1e-320)))  # OverflowError in the scaling
+    (tmp / "len.json").write_text(json.dumps(dict(gait, link_length_m=1e-320, link_width_m=1e-321)))
+    head = "attack_angle_deg,f_parallel,f_perpendicular\n"
+    (tmp / "denormal.csv").write_text(head + "0,1e-320,0\n30,1e-320,1e-320\n60,1e-320,1e-320\n90,0,1e-320\n")
+    (tmp / "close.csv").write_text(head + "0,1,0\n30,.8,.5\n89.99999999999999,.01,1\n90,0,1\n")  # scipy ValueError
+    os.symlink("loop.json", tmp / "loop.json")  # RuntimeError: symlink loop
+    os.symlink(tmp / "no" / "such" / "x.json", tmp / "dangling.json")
+    seg = {"gait": {"template": "serpenoid", "k": 1.5, "A_deg": 35}, "cycles": 10000}
+    (tmp / "long.json").write_text(json.dumps({"format": "omegaturn-schedule/1", "joints": 8, "segments": [seg] * 1000}))
+    g, long_ = str(ex / "omega_turn.json"), "x" * 100000
+    return [
+        (["simulate", str(tmp / "mass.json")], "link_mass_kg: "),
+        (["simulate", str(tmp / "len.json")], "link_length_m: "),
+        (["simulate", g, "--medium", f"granular:{tmp / 'denormal.csv'}"], "f_parallel: its largest value 1e-320 is below 1e-306"),
+        (["simulate", g, "--medium", f"granular:{tmp / 'close.csv'}"], "attack_angle_deg: must increase by at least"),
+        (["simulate", g, "--save", str(tmp / "loop.json")], "--save: "),
+        (["simulate", g, "--save", str(tmp / "dangling.json")], "whose folder does not exist"),
+        (["simulate", str(tmp / "long.json")], "segments: 10000000 cycles in all; at most 10000"),  # 38 GiB, MemoryError
+        (["simulate", g, "--medium", f"coulomb:{long_}"], "medium: 'coulomb' takes no ':' argument"),  # a 100 kB line
+        (["simulate", g, "--medium", f"granular:{long_}"], "medium: granular preset 'xxx"),
+    ]
+
+
+def test_what_a_review_found_past_the_checks_is_one_line(tmp_path, capsys):
+    for argv, needle in _review_cases(tmp_path):
+        try:
+            code = main(argv)
+        except SystemExit as e:
+            code = e.code
+        err = capsys.readouterr().err
+        assert code == 2 and err.count("\n") == 1 and len(err) < 400 and needle in err, (argv[:3], err[:300])
+        assert err.startswith("omegaturn: error: ")
+    assert not (tmp_path / "no").exists()  # a link's missing folder is not made
+
+
+@pytest.mark.parametrize("flags, needle", [(["--control-hz", "1e-320"], "inf time steps per control tick"),
+                                           (["--timestep-s", "1e-300"], "time steps per control tick; at most")])
+def test_mujoco_time_scales_that_overflowed_are_one_line(capsys, examples_dir, flags, needle):
+    """round(inf) raised OverflowError; 1e-300 s handed mj_step a 300-digit count (TypeError)."""
+    pytest.importorskip("mujoco")
+    assert main(["mujoco", str(examples_dir / "omega_turn.json"), *flags]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err, err
+
+
+def test_an_mjcf_body_far_away_is_one_line_without_numpy_warnings(tmp_path, capsys):
+    """pos="-1e300 0 0" printed numpy's overflow RuntimeWarnings (5 lines) before the error line."""
+    pytest.importorskip("mujoco")
+    import re
+    assert main(["robot", "show", "uniform-9x14", "--save", str(tmp_path / "u.xml")]) == 0
+    text = (tmp_path / "u.xml").read_text()
+    far = re.sub(r'(<body[^>]*pos=")[^"]*(")', r"\g<1>-1e300 0 0\g<2>", text, count=2)
+    (tmp_path / "far.xml").write_text(far)
+    capsys.readouterr()
+    assert main(["robot", "show", str(tmp_path / "far.xml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "lies 2e+300 m from the origin" in err, err

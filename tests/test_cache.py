@@ -6,6 +6,7 @@ simulated), so that a cached number can be edited and the report checked for it 
 
 import hashlib
 import json
+import math
 import shutil
 import sys
 import warnings
@@ -13,7 +14,7 @@ from dataclasses import asdict
 
 import pytest
 
-from omegaturn import TwoWave
+from omegaturn import Offset, TwoWave
 from omegaturn.cli import main
 from omegaturn.io import gait_from_dict
 from omegaturn.quasistatic import simulate
@@ -24,12 +25,24 @@ from omegaturn.studies.reproduce import reproduce
 GAIT = TwoWave.example().to_file_dict()
 
 
+def task_gait(task) -> dict:
+    """A fixed gait of the task's family, joints and spatial frequencies, well inside its joint
+    limit (a reused row must hold a gait that fits its task and is feasible: tasks.verify_row)."""
+    if task.family == "offset":
+        return Offset(task.n_joints, k=task.k_f, A=0.3 * math.radians(task.theta_max_deg),
+                      kappa=0.2 * math.radians(task.theta_max_deg)).to_file_dict()
+    d = dict(GAIT, joints=task.n_joints, k_f=task.k_f, k_o=task.k_o)
+    scale = 0.4 * task.theta_max_deg / 90.0  # the example (88.6 deg at k_o = 1) shrunk: every k_o fits
+    return dict(d, a_f_deg=d["a_f_deg"] * scale, A_o_deg=d["A_o_deg"] * scale)
+
+
 def real_row(task):
     """What run_task returns, for a fixed gait instead of an optimized one (real simulation and
     margins: tasks.row_numbers, as run_task)."""
-    gait, robot = gait_from_dict(GAIT, robot=task.robot)
+    gait, robot = gait_from_dict(task_gait(task), robot=task.robot)
     return {"task": asdict(task), "key": task.key(), "feasible": True, "optimizer_converged": True,
-            "message": "fixed gait", **tasks_mod.row_numbers(task, gait, robot), "gait": GAIT, "seconds": 0.0}
+            "message": "fixed gait", **tasks_mod.row_numbers(task, gait, robot), "gait": gait.to_file_dict(),
+            "seconds": 0.0}
 
 
 @pytest.fixture
@@ -142,6 +155,81 @@ def test_a_consistent_lie_is_caught_by_simulating_the_gait_again(first_run):
     res = _run(cache, warned)
     assert _omega90(res) == pytest.approx(truth, abs=1e-9)
     assert len(warned) == 1 and "says +150 deg but its gait simulates to" in warned[0]
+
+
+def _rewrite(cache, match, edit):
+    """Edit the row of every entry whose task ``match``es, its digest written again (a consistent lie)."""
+    n = 0
+    for f in _entries(cache):
+        e = json.loads(f.read_text())
+        if match(e["result"]["task"]):
+            edit(e["result"])
+            e["digest"] = hashlib.sha256(json.dumps(e["result"], sort_keys=True,
+                                                    separators=(",", ":")).encode()).hexdigest()
+            f.write_text(json.dumps(e))
+            n += 1
+    return n
+
+
+def _is_omega(th):
+    return lambda t: (t["family"], t["k_o"], t["theta_max_deg"], t["n_joints"], t["k_f"]) == ("two-wave", 1.0, th, 8, 1.5)
+
+
+def test_another_conditions_gait_with_its_own_numbers_is_caught(first_run):
+    """Review 2026-12-25: the theta_max = 90 deg gait put into the 60 deg row, with the numbers it
+    simulates to, agreed with itself and was published (91.9 deg for 60 deg). Now a reused row's
+    gait must be feasible for its task (the fine check's margins) and of its family and condition."""
+    cache, first = first_run
+    g90 = next(json.loads(f.read_text())["result"] for f in _entries(cache)
+               if _is_omega(90.0)(json.loads(f.read_text())["result"]["task"]))
+    truth = next(r for r in first.rows if r.id == "amplitude/theta_max=60/omega").simulated_deg
+
+    def swap(r):  # the example omega turn: feasible at 90 deg (88.6 deg at most), not at 60
+        task = tasks_mod.TurnTask(**r["task"])
+        gait, robot = gait_from_dict(GAIT, robot=task.robot)
+        r.update(tasks_mod.row_numbers(task, gait, robot), gait=GAIT)
+
+    assert _rewrite(cache, _is_omega(60.0), swap) == 1
+    warned = []
+    res = _run(cache, warned)
+    assert next(r for r in res.rows if r.id == "amplitude/theta_max=60/omega").simulated_deg == pytest.approx(truth)
+    assert len(warned) == 1 and "beyond the joint limit" in warned[0], warned
+    # a gait of another k_o (feasible there) in the k_o = 1 row
+    cache2 = cache.parent / "cache2"
+    shutil.copytree(first_run[0], cache2, dirs_exist_ok=True)
+    other = tasks_mod.TurnTask(**dict(g90["task"], k_o=0.5))
+    odd = json.loads(json.dumps(real_row(other)))
+
+    def swap_k(r):
+        task = tasks_mod.TurnTask(**r["task"])
+        gait, robot = gait_from_dict(odd["gait"], robot=task.robot)
+        r.update(tasks_mod.row_numbers(task, gait, robot), gait=odd["gait"])
+
+    _rewrite(cache2, _is_omega(90.0), swap_k)
+    warned.clear()
+    _run(cache2, warned)
+    assert len(warned) == 1 and "another condition" in warned[0], warned
+
+
+@pytest.mark.parametrize("edit", ["erase", "infeasible"])
+def test_an_erased_number_is_computed_again(first_run, edit):
+    """Review 2026-12-25: a row's rotation set to null (its digest written again) was reused as "no
+    feasible gait" and the range claim read "not checked". A row without a number cannot be vouched
+    for: it is computed again, without a warning; a number beside "infeasible" is refused."""
+    cache, first = first_run
+
+    def erase(r):
+        if edit == "erase":
+            r.update(rotation_deg=None, abs_rotation_deg=None, gait=None, feasible=False)
+        else:
+            r["feasible"] = False
+
+    assert _rewrite(cache, _is_omega(60.0), erase) == 1
+    warned = []
+    res = _run(cache, warned)
+    assert [r.to_dict() for r in res.rows] == [r.to_dict() for r in first.rows]
+    assert warned == ([] if edit == "erase" else [w for w in warned if "says its gait is infeasible" in w]) and \
+        len(warned) == (0 if edit == "erase" else 1)
 
 
 @pytest.mark.parametrize("garbage", ["{not json", "", "[]", '{"key": 1}'])

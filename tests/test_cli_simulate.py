@@ -148,9 +148,15 @@ def test_gaits_lists_the_robot_keys_with_ranges_that_hold(capsys):
     for key in ("link_length_m", "theta_max_deg", "link_mass_kg"):
         r = robot[key]
         lo, hi = (float(x) for x in r["range"].strip("()[]").split(","))
-        assert r["range"][0] == "("  # every lower bound is open: zero is refused
-        with pytest.raises(ValueError, match=f"^{key}"):
-            gait_from_dict(dict(base, **{key: lo}))
+        if r["range"][0] == "(":  # an open lower bound: the bound itself is refused
+            with pytest.raises(ValueError, match=f"^{key}"):
+                gait_from_dict(dict(base, **{key: lo}))
+        else:  # closed (1e-306: below it the solvers' power-of-two rescaling is not representable)
+            assert lo == 1e-306
+            gait_from_dict(dict(base, **{key: lo}, link_width_m=lo))
+            for below in (lo * (1 - 1e-9), 1e-320, 0.0):  # the length is checked before the width
+                with pytest.raises(ValueError, match=f"^{key}"):
+                    gait_from_dict(dict(base, **{key: below}))
         inside = hi if r["range"][-1] == "]" else hi * (1 - 1e-9)
         gait_from_dict(dict(base, **{key: inside}, link_width_m=0.01))
         with pytest.raises(ValueError, match=f"^{key}"):

@@ -336,14 +336,27 @@ def test_the_primitives_cache_warns_about_a_damaged_entry_and_keys_every_solver_
     assert np.allclose([p.delta for p in third], [p.delta for p in first], rtol=0, atol=1e-12)
     # a turn's label (its name and nominal angle, which plan.json reports) edited to the other
     # direction, with a digest made to match: the simulated turn disagrees, so it is recomputed
-    d = json.loads(entry.read_text())
-    turn = next(r for r in d["result"] if r["name"] == "turn +90")
-    turn["name"], turn["turn_deg"] = "turn -90", -90.0
-    d["digest"] = digest(d["result"])
-    entry.write_text(json.dumps(d))
-    fourth = build_primitives(Robot(), warn=warned.append, **kw)
-    assert len(warned) == 3 and "turn -90 turns otherwise than its label says: recomputed" in warned[2], warned
+    def edited(change):
+        d = json.loads(entry.read_text())
+        change(d["result"])
+        d["digest"] = digest(d["result"])
+        entry.write_text(json.dumps(d))
+        return build_primitives(Robot(), warn=warned.append, **kw)
+
+    def flip(result):
+        turn = next(r for r in result if r["name"] == "turn +90")
+        turn["name"], turn["turn_deg"] = "turn -90", -90.0
+
+    fourth = edited(flip)  # now two "turn -90": not the set asked for
+    assert len(warned) == 3 and "is not the primitive set asked for: recomputed" in warned[2], warned
     assert [(p.name, p.turn_deg) for p in fourth] == [(p.name, p.turn_deg) for p in first]
+    fifth = edited(lambda result: next(r for r in result if r["name"] == "turn +90").update(turn_deg=91.0))
+    assert len(warned) == 4 and "turn +90 turns otherwise than its label says: recomputed" in warned[3], warned
+    # review 2026-12-25: a set with turns deleted planned other, longer paths; a turn may be left
+    # out only where it cannot be made, which is tried again
+    sixth = edited(lambda result: result.remove(next(r for r in result if r["name"] == "turn -90")))
+    assert len(warned) == 5 and "lacks turn -90, which can be made: recomputed" in warned[4], warned
+    assert [p.name for p in fifth] == [p.name for p in sixth] == [p.name for p in first]
 
 
 def test_cli_plan_with_an_unstable_mujoco_run_prints_no_errors_and_exits_3(tmp_path, capsys, monkeypatch,

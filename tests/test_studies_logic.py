@@ -1,5 +1,7 @@
 """Study bookkeeping: grids, summaries and claims from known rows, row merging, caching."""
 
+import warnings
+
 import pytest
 
 from omegaturn.report import disagreement
@@ -119,8 +121,13 @@ def test_run_tasks_uses_the_cache(tmp_path, monkeypatch):
     ts = [tasks_mod.TurnTask(k_o=0.5), tasks_mod.TurnTask(k_o=1.0), tasks_mod.TurnTask(k_o=0.5)]
     rows = tasks_mod.run_tasks(ts, workers=1, cache=tmp_path)
     assert len(calls) == 2 and len(rows) == 3 and rows[0] == rows[2]
-    tasks_mod.run_tasks(ts, workers=1, cache=tmp_path)
-    assert len(calls) == 2  # all cached
+    assert len(list(tmp_path.glob("turn-task-*.json"))) == 2  # stored
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # run again without a warning: not damaged, only unvouched
+        tasks_mod.run_tasks(ts, workers=1, cache=tmp_path)
+    # a row without a number (no feasible gait found) is run again: a cached "nothing" cannot be
+    # told from an erased number (rows with numbers are reused: tests/test_cache.py)
+    assert len(calls) == 4
 
 
 @pytest.mark.slow(reason="runs reproduce end to end")

@@ -12,9 +12,17 @@ import pytest
 from omegaturn.cli import main
 from omegaturn.design import OptimizeSettings
 from omegaturn.gaits import Offset, Serpenoid, TwoWave
+from omegaturn.io import gait_from_dict
+from omegaturn.media import Coulomb
 from omegaturn.planning import build_atlas, load_atlas, turn_by_angle
 from omegaturn.robot import Robot
-from omegaturn.schedule import Schedule, Segment, check_schedule, load_schedule, simulate_schedule
+from omegaturn.schedule import (
+    Schedule,
+    Segment,
+    check_schedule,
+    load_schedule,
+    simulate_schedule,
+)
 from omegaturn.schedule.calibration import TurnCalibration
 from omegaturn.schedule.closed_loop import ClosedLoopTurn
 
@@ -93,6 +101,23 @@ def test_atlas_knob_is_monotone_and_cached(tmp_path):
     a3 = build_atlas(ROBOT, optimizer=opt, scales=scales, kinds=("omega",), cache=tmp_path, warn=warned.append)
     assert len(warned) == 1 and "omega curve's min_clearance_m differs" in warned[0], warned
     assert a3.omega.min_clearance_m == c.min_clearance_m and a3.omega.gait_file == c.gait_file  # recomputed
+    # Review 2026-12-25: a self-colliding gait put in, its curve simulated again by the package's
+    # own atlas_curve and the digest written again, agreed with itself and was published. The
+    # gait must be feasible (the optimizer's fine check) and the entry the atlas asked for.
+    from omegaturn.planning.atlas import TurningAtlas, atlas_curve
+    from omegaturn.quasistatic import SolverSettings
+    e = json.loads(entry_file.read_text())
+    bent = dict(e["result"]["curves"]["omega"]["gait_file"], a_f_deg=80.0, A_o_deg=120.0)
+    old_curve = TurningAtlas.from_dict(e["result"]).omega
+    g, _ = gait_from_dict(bent, robot=ROBOT)
+    e["result"]["curves"]["omega"] = atlas_curve("omega", g, ROBOT, Coulomb(), SolverSettings(), old_curve.scales,
+                                                 old_curve.optimizer).to_dict()
+    assert min(e["result"]["curves"]["omega"]["min_clearance_m"]) < 0  # it collides with itself
+    e["digest"] = hashlib.sha256(json.dumps(e["result"], sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+    entry_file.write_text(json.dumps(e))
+    a4 = build_atlas(ROBOT, optimizer=opt, scales=scales, kinds=("omega",), cache=tmp_path, warn=warned.append)
+    assert len(warned) == 2 and "holds an infeasible omega gait" in warned[1], warned
+    assert a4.omega.gait_file == c.gait_file and a4.omega.min_clearance_m == c.min_clearance_m  # recomputed
     p = tmp_path / "atlas.json"
     a1.save(p)
     assert load_atlas(p) == a1

@@ -81,6 +81,16 @@ def check_output_file(path, *, name: str = "output") -> Path:
                          f"({len(os.fsencode(p.name))}-byte file name)") from None
     if str(path) in (".", "..") or is_dir or str(path).endswith(os.sep):
         raise InputError(f"{name}: {show(str(path))} is a folder; give a file name")
+    if p.is_symlink():  # written through (atomic_path): the target is what must be writable
+        try:
+            target = p.resolve()
+        except (RuntimeError, OSError):  # a loop (RuntimeError before Python 3.13)
+            raise InputError(f"{name}: {show(str(path))} is a symbolic link that loops; give a file name") from None
+        if not target.parent.is_dir():  # a folder is made for a name given, not for a link's target
+            raise InputError(f"{name}: {show(str(path))} is a symbolic link to {show(str(target))}, whose "
+                             f"folder does not exist")
+        check_output_file(target, name=name)
+        return p
     folder = p.parent if str(p.parent) else Path(".")
     check_output_dir(folder, name=name)
     try:

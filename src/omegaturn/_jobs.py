@@ -447,7 +447,9 @@ def run_jobs(fn: Callable, jobs: Sequence, *, workers: int | None = None,
     kind : the job kind keyed into the cache (default ``fn``'s module and name); change it when
         ``fn``'s meaning changes without a source change (it never does in a released version).
     verify : ``verify(job, result) -> None | str``: called on each reused entry; a string (the
-        reason) rejects the entry, which is then recomputed.
+        reason) rejects the entry, which is then recomputed; the empty string rejects it without a
+        warning (a result the caller cannot vouch for by design, not a damaged one: a search that
+        found no gait, whose cached "nothing" could as well be an erased number).
     warn : ``warn(line)``, told in one line about each rejected entry (default:
         :class:`CacheWarning` through :mod:`warnings`).
     scheduler : :class:`omegaturn.cluster.Cluster` or ``distributed.Client``, optional

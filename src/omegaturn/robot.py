@@ -36,6 +36,10 @@ __all__ = [
 ]
 
 _DEG = np.pi / 180.0
+#: The smallest link length, width and mass accepted (m, kg): the solvers rescale loads and lengths
+#: to order one by a power of two (``quasistatic/scaling.py``), and below the normal floats
+#: (2.2e-308) that factor is not representable (1e-320 kg ended in an OverflowError).
+TINY = 1e-306
 
 
 @dataclass(frozen=True)
@@ -103,23 +107,23 @@ class Robot:
 
         if self.link_lengths_m is not None:
             ls = per("link_lengths_m", self.link_lengths_m, n_links, "joints + 1")
-            ls = tuple(check_real(f"link_lengths_m[{k}]", v, 0.0, 10.0, lo_open=True)
+            ls = tuple(check_real(f"link_lengths_m[{k}]", v, TINY, 10.0)
                        for k, v in enumerate(ls))
             object.__setattr__(self, "link_lengths_m", ls)
             object.__setattr__(self, "link_length_m", float(np.mean(ls)))
         object.__setattr__(self, "link_length_m",
-                           check_real("link_length_m", self.link_length_m, 0.0, 10.0, lo_open=True))
+                           check_real("link_length_m", self.link_length_m, TINY, 10.0))
         lengths = self.lengths
         if self.link_widths_m is not None:
             ws = per("link_widths_m", self.link_widths_m, n_links, "joints + 1")
-            ws = tuple(check_real(f"link_widths_m[{k}]", v, 0.0, float(lengths[k]), lo_open=True)
+            ws = tuple(check_real(f"link_widths_m[{k}]", v, TINY, float(lengths[k]))
                        for k, v in enumerate(ws))
             object.__setattr__(self, "link_widths_m", ws)
             object.__setattr__(self, "link_width_m", float(np.mean(ws)))
         else:
             object.__setattr__(self, "link_width_m",
-                               check_real("link_width_m", self.link_width_m, 0.0,
-                                          float(lengths.min()), lo_open=True))
+                               check_real("link_width_m", self.link_width_m, TINY,
+                                          float(lengths.min())))
         if self.joint_limits is not None:
             js = per("joint_limits_deg", self.joint_limits, self.n_joints, "one per joint")
             js = tuple(check_real(f"joint_limits_deg[{k}]", v, 0.0, np.pi, lo_open=True, hi_open=True,
@@ -134,12 +138,12 @@ class Robot:
             ms = tuple(check_int(f"link_modules[{k}]", v, 1, 2) for k, v in enumerate(ms))
             object.__setattr__(self, "link_modules", ms)
         object.__setattr__(self, "link_mass_kg",
-                           check_real("link_mass_kg", self.link_mass_kg, 0.0, 1e3, lo_open=True))
+                           check_real("link_mass_kg", self.link_mass_kg, TINY, 1e3))
         if self.link_masses_kg is None:
             masses = (self.link_mass_kg,) * n_links
         else:
             masses = per("link_masses_kg", self.link_masses_kg, n_links, "joints + 1")
-            masses = tuple(check_real(f"link_masses_kg[{k}]", m, 0.0, 1e3, lo_open=True)
+            masses = tuple(check_real(f"link_masses_kg[{k}]", m, TINY, 1e3)
                            for k, m in enumerate(masses))
             object.__setattr__(self, "link_masses_kg", masses)
         object.__setattr__(self, "_masses", masses)

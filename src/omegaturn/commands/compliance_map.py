@@ -94,9 +94,12 @@ def run(args) -> int:
     out = folder.path
     workers = check_workers(args)
     robot = robot_spec_from_args(args)
+    from .._fsio import check_output_dir
+    from .._jobs import Cache
+    cache = Cache(check_output_dir(out / "cache", name="cache"))  # before any trial, as the outputs
     with progress_bar("compliance map", enabled=not args.no_progress) as bar, scheduler_from_args(args) as scheduler:
         res = compliance_map(maps=args.maps, grid=grid, quick=args.quick, seed=args.seed, workers=workers,
-                             progress=bar or False, cache=out / "cache", scheduler=scheduler, robot=robot,
+                             progress=bar or False, cache=cache, scheduler=scheduler, robot=robot,
                              warn=warn_line)
     folder.write_text(RESULT, json.dumps(res.to_dict(), indent=1))
     if not args.no_figures:

@@ -112,7 +112,7 @@ class DynamixelBus:
         try:
             ok = self.port.openPort()
         except Exception as e:  # pyserial's SerialException (an OSError) and friends
-            raise InputError(f"--port: cannot open {show(self.port_name)}: {e}") from None
+            raise InputError(f"--port: cannot open {show(self.port_name)}: {show(str(e), 120)}") from None
         if not ok:
             raise InputError(f"--port: cannot open {show(self.port_name)}")
         self.is_open = True

@@ -40,7 +40,7 @@ def parse_medium(spec: str | None) -> ForceLaw:
     if arg:
         from_spec = getattr(cls, "from_spec", None)
         if from_spec is None:
-            from .._validate import InputError
-            raise InputError(f"medium: {name!r} takes no ':' argument (got {spec!r})")
+            from .._validate import InputError, show
+            raise InputError(f"medium: {show(name)} takes no ':' argument (got {show(spec)})")
         return from_spec(arg)
     return cls()

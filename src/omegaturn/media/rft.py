@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validate import InputError, check_int
+from .._validate import InputError, check_int, show
 from .base import ForceLaw, left_normal, register_medium
 # The curves from tables and their harmonic projection live in rft_curves; re-exported here, where
 # they were first defined, so that every import path of earlier releases keeps working.
@@ -142,7 +142,7 @@ class GranularRFT(ForceLaw):
         GranularRFT
         """
         if name not in PRESETS:
-            raise InputError(f"medium: granular preset {name!r} is not one of {', '.join(PRESETS)} "
+            raise InputError(f"medium: granular preset {show(name)} is not one of {', '.join(PRESETS)} "
                              f"(or give a CSV file: granular:FILE.csv)")
         return cls(curves=SurfaceRFT(**PRESETS[name]["curves"]), n_harmonics=n_harmonics, preset=name)
 

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .._validate import InputError
+from .._validate import InputError, show
 from .rft_presets import HALF_PI, PRESETS
 
 if TYPE_CHECKING:  # the law imports this module; the annotation only names it
@@ -86,6 +86,15 @@ def _series(a, b, psi):
 # Curves
 # --------------------------------------------------------------------------------------------
 
+#: Closest attack angles of a table (deg): closer rows coincide once mirrored to a period in radians
+#: (89.99999999999999 and 90, or 0 and 1e-300, ended in scipy's "x must be strictly increasing").
+MIN_ANGLE_STEP_DEG = 1e-6
+#: Smallest largest force of a table's column: near the subnormal floats (below 2.2e-308) the
+#: solvers' power-of-two rescaling of the loads to order one is not representable (1e-320 ended in
+#: an OverflowError); smaller single values are fine (the scale is the column's largest).
+MIN_FORCE = 1e-306
+
+
 @dataclass(frozen=True)
 class TabulatedCurves:
     """Measured force-versus-attack-angle curves, interpolated smoothly and periodically.
@@ -117,7 +126,7 @@ class TabulatedCurves:
         ang = tuple(float(x) for x in self.attack_angle_deg)
         fp = tuple(float(x) for x in self.f_parallel)
         fn = tuple(float(x) for x in self.f_perpendicular)
-        where = f" in {self.source}" if self.source else ""
+        where = f" in {show(self.source)}" if self.source else ""
         if not (len(ang) == len(fp) == len(fn)):
             raise InputError(f"attack_angle_deg: the three columns differ in length{where}")
         if len(ang) < 4:
@@ -130,9 +139,15 @@ class TabulatedCurves:
                              f"(got {ang[0]:g} to {ang[-1]:g}){where}")
         if any(b <= a for a, b in zip(ang, ang[1:])):
             raise InputError(f"attack_angle_deg: must increase strictly{where}")
+        if any(b - a < MIN_ANGLE_STEP_DEG for a, b in zip(ang, ang[1:])):
+            raise InputError(f"attack_angle_deg: must increase by at least {MIN_ANGLE_STEP_DEG:g} deg from row to "
+                             f"row (closer angles coincide in the interpolation's radians){where}")
         for name, col in (("f_parallel", fp), ("f_perpendicular", fn)):
             if min(col) < 0:
                 raise InputError(f"{name}: {min(col):g} is negative; resistive forces are >= 0{where}")
+            if 0 < max(col) < MIN_FORCE:
+                raise InputError(f"{name}: its largest value {max(col):.3g} is below {MIN_FORCE:g}; scale the table "
+                                 f"up (the solvers' rescaling to order one is not representable){where}")
             if max(col) <= 0:
                 raise InputError(f"{name}: all zero; the medium must resist motion{where}")
         if fn[0] > 0.05 * max(fn):
@@ -271,7 +286,7 @@ def preset_table(name: str) -> Path:
     """
     from importlib.resources import files
     if name not in PRESETS:
-        raise InputError(f"preset: {name!r} is not one of {', '.join(PRESETS)}")
+        raise InputError(f"preset: {show(name)} is not one of {', '.join(PRESETS)}")
     return Path(str(files("omegaturn") / "data" / f"granular_{name}.csv"))
 
 

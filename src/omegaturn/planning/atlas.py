@@ -161,7 +161,7 @@ class TurningAtlas:
             return cls(robot=d["robot"], medium=d["medium"], knob=d["knob"],
                        curves={k: AtlasCurve.from_dict(c) for k, c in d["curves"].items()})
         except (KeyError, TypeError) as e:
-            raise InputError(f"atlas file: malformed ({type(e).__name__}: {e})") from None
+            raise InputError(f"atlas file: malformed ({type(e).__name__}: {show(str(e), 80)})") from None
 
     def save(self, path) -> Path:
         from .._fsio import write_text
@@ -220,21 +220,48 @@ def atlas_curve(kind: str, gait, robot: Robot, medium: ForceLaw, solver: SolverS
 _CURVE_NUMBERS = ("rotation_deg_per_cycle", "displacement_bl_per_cycle", "swept_area_bl2", "min_clearance_m")
 
 
-def _simulated_again(robot, medium, solver):
+def _simulated_again(robot, medium, solver, job, optimizer):
     """The cache's ``verify`` of an atlas entry: each curve's gait (what the optimizer found,
     seconds of work) is kept, and its numbers (a few milliseconds a scale) are simulated again and
     compared (to 1e-9 relative: the same code on the same gait gives the same numbers to
-    round-off)."""
+    round-off). The entry must also be the job's: its robot, medium, kinds and scales, each gait of
+    its kind's family (k_f, k_o) and feasible at full amplitude (the optimizer's fine check): a
+    self-colliding gait put in, its numbers simulated again, agreed with itself."""
+    from ..geometry.feasibility import gait_margins
+    from ..gaits import Offset, TwoWave
+
+    def misfit(kind, c):
+        g = c.gait()
+        want = (Offset, (job["k_f"],)) if kind == "offset" else \
+            (TwoWave, (job["k_f"], 1.0 if kind == "omega" else job["k_f"]))
+        k = (g.k,) if isinstance(g, Offset) else (getattr(g, "k_f", None), getattr(g, "k_o", None))
+        if type(g) is not want[0] or g.n_joints != robot.n_joints or k != want[1]:
+            return f"holds a {kind} curve of another gait family"
+        if not np.array_equal(np.asarray(c.scales, dtype=float), np.asarray(job["scales"], dtype=float)):
+            return f"holds a {kind} curve on other scales"
+        m = gait_margins(g, robot, n_phase=optimizer.verify_samples)
+        if m.joint_limit_margin < optimizer.min_joint_margin - 1e-12 or m.clearance < optimizer.min_clearance_m - 1e-12:
+            return f"holds an infeasible {kind} gait (joint-limit margin {np.degrees(m.joint_limit_margin):.3g} deg, " \
+                   f"clearance {m.clearance:.3g} m)"
+        return None
+
     def verify(_, result):
         try:
             atlas = TurningAtlas.from_dict(result)
+            same = [json.loads(json.dumps(a)) == json.loads(json.dumps(b))
+                    for a, b in ((atlas.robot, job["robot"]), (atlas.medium, job["medium"]))]
+            if list(atlas.curves) != list(job["kinds"]) or not all(same):
+                return "is not the atlas asked for (robot, medium or curves)"
             for kind, c in atlas.curves.items():
+                bad = misfit(kind, c)
+                if bad:
+                    return bad
                 again = atlas_curve(kind, c.gait(), robot, medium, solver, c.scales, c.optimizer)
                 bad = next((f for f in _CURVE_NUMBERS if not np.allclose(getattr(again, f), getattr(c, f),
                                                                          rtol=1e-9, atol=1e-12)), None)
                 if bad is not None or again.monotone != c.monotone:
                     return f"of which the {kind} curve's {bad or 'monotone'} differs when simulated again"
-        except (InputError, TypeError, ValueError, KeyError, RuntimeError) as e:  # NotConvergedError too
+        except (InputError, TypeError, ValueError, KeyError, RuntimeError, AttributeError) as e:  # NotConvergedError too
             return f"unreadable as an atlas ({type(e).__name__})"
         return None
     return verify
@@ -307,7 +334,8 @@ def build_atlas(robot: Robot, medium: ForceLaw | None = None, *, k_f: float = 1.
     kind_name = "omegaturn.planning.atlas"
     if cache is not None:
         key = cache.key(kind_name, job)
-        found, result = cache.reuse(kind_name, key, warn=warn, verify=_simulated_again(robot, medium, solver))
+        found, result = cache.reuse(kind_name, key, warn=warn,
+                                    verify=_simulated_again(robot, medium, solver, job, optimizer))
         if found:
             return TurningAtlas.from_dict(result)
     curves = {}

@@ -356,7 +356,7 @@ def build_primitives(robot: Robot, medium: ForceLaw | None = None, solver: Solve
     kind = "omegaturn.planning.primitives"
     key = cache.key(kind, job)
     rebuilt = []
-    verify = _simulated_again(robot, medium, solver, step, rebuilt)
+    verify = _simulated_again(robot, medium, solver, step, rebuilt, args)
     if cache.reuse(kind, key, warn=warn, verify=verify)[0]:
         return rebuilt
     prims = _build(robot, medium, solver, **args)
@@ -364,12 +364,30 @@ def build_primitives(robot: Robot, medium: ForceLaw | None = None, solver: Solve
     return prims
 
 
-def _simulated_again(robot, medium, solver, step, rebuilt: list):
+def _simulated_again(robot, medium, solver, step, rebuilt: list, args: dict):
     """The cache's ``verify`` of a primitives entry, which keeps each primitive's schedule (what
     the search for its turn found, seconds of work) and its step: the links are simulated again
     (milliseconds, into ``rebuilt``), the step compared, and each label (name and nominal turn,
-    which plan.json reports) checked against the turn it makes."""
+    which plan.json reports) checked against the turn it makes. The set must be the one asked for:
+    every forward primitive, the turns in their order, and a turn left out only where it cannot be
+    made (tried again: a set with turns deleted planned other, longer paths)."""
     def verify(_, result):
+        try:
+            return check(result)
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError) as e:  # InputError too
+            return f"malformed ({type(e).__name__})"
+
+    def check(result):
+        names = [d["name"] for d in result]
+        turns = {_label(a, ""): a for a in _turns(args["angles_deg"])}
+        forward = [f"forward x{c}" for c in args["forward_cycles"]]
+        if names != [n for n in forward + list(turns) if n in names] or not set(forward) <= set(names):
+            return "is not the primitive set asked for"
+        kw = {k: args[k] for k in ("turn_gait", "forward_gait", "blend", "steered")}
+        left_out = next((n for n in turns if n not in names
+                         and _turn_segments(turns[n], robot, medium, solver, **kw) is not None), None)
+        if left_out is not None:
+            return f"lacks {left_out}, which can be made"
         rebuilt[:] = [_from_dict(d, robot, medium, solver, step) for d in result]
         bad = next((p.name for p, d in zip(rebuilt, result) if not np.allclose(p.delta, d["delta"], rtol=0, atol=1e-9)),
                    None)
@@ -396,21 +414,31 @@ def _build(robot, medium, solver, *, turn_gait, forward_gait, angles_deg, forwar
            blend, steered):
     prims = [_primitive(f"forward x{c}", [Segment(forward_gait, int(c), label="forward")], robot, medium, solver,
                         sweep_step_m) for c in forward_cycles]
-    fwd = Segment(forward_gait, 1, blend=blend, label="forward")
-    for a in angles_deg:
-        for sgn in ((1, -1) if abs(a) < 180 else (1,)):
-            ang = math.radians(sgn * a)
-            try:
-                if steered:
-                    segs = steered_turn(ang, forward_gait, robot, medium, solver, blend=blend)
-                else:
-                    segs = turn_by_angle(ang, turn_gait, robot, medium, solver, blend=blend, before=(fwd,),
-                                         after=(fwd,)).schedule.segments
-            except ValueError:  # this gait cannot make this angle (e.g. its transitions alone turn more)
-                continue
-            prims.append(_primitive(_label(sgn * a, ""), segs, robot, medium, solver, sweep_step_m,
-                                    turn_deg=sgn * a, window=True))
+    for a in _turns(angles_deg):
+        segs = _turn_segments(a, robot, medium, solver, turn_gait=turn_gait, forward_gait=forward_gait,
+                              blend=blend, steered=steered)
+        if segs is not None:
+            prims.append(_primitive(_label(a, ""), segs, robot, medium, solver, sweep_step_m, turn_deg=a, window=True))
     return prims
+
+
+def _turns(angles_deg) -> list:
+    """The signed turns of the primitive set, in its order: each angle both ways (180 deg once)."""
+    return [sgn * a for a in angles_deg for sgn in ((1, -1) if abs(a) < 180 else (1,))]
+
+
+def _turn_segments(a_deg, robot, medium, solver, *, turn_gait, forward_gait, blend, steered):
+    """The schedule piece of the turn by ``a_deg``, or None where the gait cannot make it (e.g. its
+    transitions alone turn more)."""
+    ang = math.radians(a_deg)
+    try:
+        if steered:
+            return steered_turn(ang, forward_gait, robot, medium, solver, blend=blend)
+        fwd = Segment(forward_gait, 1, blend=blend, label="forward")
+        return turn_by_angle(ang, turn_gait, robot, medium, solver, blend=blend, before=(fwd,),
+                             after=(fwd,)).schedule.segments
+    except ValueError:
+        return None
 
 
 def _to_dict(p: Primitive) -> dict:

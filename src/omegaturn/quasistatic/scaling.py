@@ -18,6 +18,7 @@ themselves (``tests/test_scale_free.py``).
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 
@@ -58,6 +59,10 @@ def power_of_two_inverse(x: float, limit: float = RANGE) -> float:
     x = float(abs(x))
     if not (math.isfinite(x) and x > 0) or 1.0 / limit <= x <= limit:
         return 1.0
+    if x < sys.float_info.min:  # subnormal: 2^-e would overflow (the inputs' checks stop at 1e-306)
+        from .._validate import InputError
+        raise InputError(f"a load or length scale of {x:.3g} is below {sys.float_info.min:.3g}: the solvers "
+                         f"cannot rescale it to order one (give masses, lengths and media above 1e-306)")
     return math.ldexp(1.0, -math.frexp(x)[1])
 
 

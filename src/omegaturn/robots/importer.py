@@ -134,6 +134,10 @@ def _load(path):
     return mujoco, model
 
 
+#: Farthest a body or geom of an imported robot may lie from the origin (m) in its straight pose.
+MAX_EXTENT_M = 1000.0
+
+
 def import_robot(path) -> ImportedRobot:
     """Read the serial snake chain of an MJCF (``.xml``) or URDF (``.urdf``) file (see the module
     docstring for the rules); a file that breaks one raises an InputError saying what is wrong.
@@ -151,6 +155,10 @@ def import_robot(path) -> ImportedRobot:
     src = show(str(path))
     d = mujoco.MjData(m)
     mujoco.mj_kinematics(m, d)
+    far = max(float(np.max(np.abs(d.xpos), initial=0.0)), float(np.max(np.abs(d.geom_xpos), initial=0.0)))
+    if not far <= MAX_EXTENT_M:  # -1e300 overflowed in the geometry below (numpy's RuntimeWarnings)
+        raise InputError(f"{src}: a body or geom lies {far:.3g} m from the origin in the straight pose; "
+                         f"at most {MAX_EXTENT_M:g} m")
     chain = _serial_chain(mujoco, m, src)
     joints = _chain_joints(mujoco, m, chain, src)
     anchors, h, n_left = _body_axis(d, joints, src)

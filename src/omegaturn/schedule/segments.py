@@ -135,6 +135,11 @@ class Span:
         return self.start + self.length
 
 
+#: Most cycles of one schedule, all segments together: every step of a simulated schedule is held in
+#: memory (at 64 steps a cycle, 10000 cycles are about 40 MB).
+MAX_TOTAL_CYCLES = 10000
+
+
 @dataclass(frozen=True)
 class Schedule:
     """A sequence of segments with a transition before every segment but the first.
@@ -144,7 +149,8 @@ class Schedule:
     Parameters
     ----------
     segments : tuple of Segment
-        1..1000 segments, in order (any sequence; stored as a tuple).
+        1..1000 segments, in order (any sequence; stored as a tuple), of at most
+        :data:`MAX_TOTAL_CYCLES` cycles in all.
     """
 
     segments: tuple[Segment, ...]
@@ -158,6 +164,9 @@ class Schedule:
         for i, s in enumerate(segs):
             if not isinstance(s, Segment):
                 raise InputError(f"segments[{i}]: expected a Segment, got {type(s).__name__}")
+        total = sum(s.cycles for s in segs)
+        if total > MAX_TOTAL_CYCLES:  # 1000 segments of 10000 cycles asked for 38 GiB, then a MemoryError
+            raise InputError(f"segments: {total} cycles in all; at most {MAX_TOTAL_CYCLES}")
         n = segs[0].gait.n_joints
         for i, s in enumerate(segs):
             if s.gait.n_joints != n:

@@ -23,6 +23,9 @@ OPEN_LOOP = AdmittanceSettings(compliant=False)
 
 #: Fewest control ticks per gait cycle (a slower rate samples the gait too coarsely to command it).
 MIN_TICKS_PER_CYCLE = 8
+#: Most physics steps per control tick (100 Hz control at a 1e-6 s time step; a finer step or a slower
+#: control rate is a mistake, and 1e-300 s asked MuJoCo for 1e298 steps per tick).
+MAX_SUBSTEPS = 10000
 
 
 @dataclass(frozen=True)
@@ -81,6 +84,9 @@ class SimSettings:
             real("settle_s", 0.0, 600.0)
         real("escape_bl", 0.0, 1e6, lo_open=True)
         ratio = 1.0 / (self.control_rate_hz * self.timestep_s)
+        if not ratio <= MAX_SUBSTEPS:  # inf at 1e-320 Hz (round() overflowed); 1e298 at 1e-300 s
+            raise InputError(f"control_rate_hz, timestep_s: {self.control_rate_hz:g} Hz and {self.timestep_s:g} s "
+                             f"give {ratio:.3g} time steps per control tick; at most {MAX_SUBSTEPS}")
         if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
             raise InputError(f"control_rate_hz: the control period 1/{self.control_rate_hz:g} s must be a "
                              f"whole number (>= 1) of time steps of {self.timestep_s:g} s")

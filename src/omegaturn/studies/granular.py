@@ -159,13 +159,17 @@ def verify_refined(job, rec) -> str | None:
     """
     from ..design import OptimizeSettings
     from ..io import gait_from_dict
-    from .tasks import gait_numbers, numbers_differ
+    from .tasks import gait_misfits, gait_numbers, margins_fail, numbers_differ
     try:
-        if rec["rotation_deg"] is None:
-            return None if rec["gait"] is None else "has a gait but no rotation"
-        robot = Robot(**job[2])
-        gait, _ = gait_from_dict(rec["gait"], robot=robot)
-        return numbers_differ(rec, gait_numbers(gait, robot, parse_medium(job[3]), OptimizeSettings().verify_samples))
+        if rec["rotation_deg"] is None:  # nothing to simulate again: run again, without a warning
+            return ""
+        if rec["feasible"] is not True:
+            return "holds a rotation but says its gait is infeasible"
+        robot, budget = Robot(**job[2]), OptimizeSettings()
+        gait, read = gait_from_dict(rec["gait"], robot=robot)
+        fresh = gait_numbers(gait, robot, parse_medium(job[3]), budget.verify_samples)
+        return (gait_misfits(gait, read, family=job[0], robot_wanted=robot, k_f=K_F, k_o=job[1])
+                or numbers_differ(rec, fresh) or margins_fail(fresh["margins"], budget))
     except (KeyError, TypeError, ValueError, AttributeError, IndexError) as e:
         return f"malformed ({type(e).__name__}: {e})"
 

@@ -361,11 +361,62 @@ def verify_row(task: TurnTask, row) -> str | None:
         if row["task"] != asdict(task):
             return "belongs to another task"
         if row.get("rotation_deg") is None:
-            return None if row["abs_rotation_deg"] is None else "has a turning angle but no rotation"
+            # nothing to simulate again: that the search found no gait cannot be vouched for, and an
+            # erased number read as one (a claim "not checked"); run again, without a warning
+            return ""
+        if row["feasible"] is not True:
+            return "holds a rotation but says its gait is infeasible"
         gait, robot = gait_from_dict(row["gait"], robot=task.robot)
-        return numbers_differ(row, row_numbers(task, gait, robot))
+        budget = optimizer_budget(task.quick, task.medium, "offset" if task.family == "offset" else "two-wave")
+        return (gait_misfits(gait, robot, family=task.family, robot_wanted=task.robot, k_f=task.k_f, k_o=task.k_o)
+                or numbers_differ(row, fresh := row_numbers(task, gait, robot)) or margins_fail(fresh["margins"], budget))
     except (KeyError, TypeError, ValueError, AttributeError) as e:
         return f"malformed ({type(e).__name__}: {e})"
+
+
+def gait_misfits(gait, robot: Robot, *, family: str, robot_wanted: Robot, k_f: float, k_o: float) -> str | None:
+    """Why a stored gait is not one of the job's family, robot and spatial frequencies (a gait swapped
+    in from another condition simulates to its own numbers, which then agree), or None.
+
+    Parameters
+    ----------
+    gait : Gait
+        The stored gait.
+    robot : Robot
+        The robot it was read with.
+    family : {"two-wave", "offset"}
+        The job's family.
+    robot_wanted : Robot
+        The job's robot.
+    k_f, k_o : float
+        The job's spatial frequencies (the offset turn's k is ``k_f``; its ``k_o`` is not checked).
+    """
+    from ..gaits import Offset, TwoWave
+    want = TwoWave if family == "two-wave" else Offset
+    if type(gait) is not want or robot != robot_wanted:
+        return f"holds a {gait.NAME} gait for another robot or family than its job's"
+    k = (gait.k_f, gait.k_o) if want is TwoWave else (gait.k, k_o)
+    if gait.n_joints != robot_wanted.n_joints or not all(abs(a - b) <= 1e-12 for a, b in zip(k, (k_f, k_o))):
+        return "holds a gait of another condition (joints or spatial frequencies) than its job's"
+    return None
+
+
+def margins_fail(margins: dict, optimizer) -> str | None:
+    """Why a stored gait's fine-check margins (:func:`gait_numbers`) break the requirements of the
+    search that claims it (``optimizer``, its :class:`~omegaturn.design.OptimizeSettings`), or None.
+
+    Parameters
+    ----------
+    margins : dict
+        ``joint_limit_margin_deg`` and ``self_collision_clearance_m``, computed again.
+    optimizer : OptimizeSettings
+        The search's budget (``min_joint_margin``, ``min_clearance_m``).
+    """
+    if margins["joint_limit_margin_deg"] < math.degrees(optimizer.min_joint_margin) - 1e-9:
+        return f"holds a gait beyond the joint limit (margin {margins['joint_limit_margin_deg']:.4g} deg)"
+    if margins["self_collision_clearance_m"] < optimizer.min_clearance_m - 1e-12:
+        return f"holds a self-colliding gait (clearance {margins['self_collision_clearance_m']:.4g} m)"
+    return None
 
 
 def run_tasks(tasks, *, workers: int | None = None, cache=None, progress=None, warn=None,
