@@ -128,7 +128,9 @@ def test_cli_no_feasible_gait_is_exit_3_and_no_file(tmp_path, capsys, monkeypatc
 
 def test_cli_bad_optimizer_input_is_one_line(capsys):
     for argv, word in ((["--theta-max-deg", "0"], "--theta-max-deg"), (["--family", "snake"], "family"),
-                       (["--min-joint-margin-deg", "90", "--theta-max-deg", "90"], "min_joint_margin_deg")):
+                       (["--min-joint-margin-deg", "90", "--theta-max-deg", "90"], "min_joint_margin_deg"),
+                       # each local run refines a start: 3 of 2 ran 2, silently (review 2026-12-25)
+                       (["--local", "3"], "--local: 3 local runs need as many starts; at most 2")):
         try:
             code = main(["optimize", "--no-progress", "--starts", "2", "--local", "1", *argv, "-o", "x.json"])
         except SystemExit as stop:  # a flag the parser refuses

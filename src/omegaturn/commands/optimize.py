@@ -14,7 +14,7 @@ ORDER = 45
 import json
 import sys
 
-from .._validate import check_int
+from .._validate import InputError, check_int
 from ._common import add_scheduler_arg, add_seed_arg, add_solver_args, int_arg, real_arg, scheduler_from_args, solver_settings
 from .heightmap import add_output_arg, add_robot_args, joints_from_args, output_path, robot_from_args
 
@@ -34,7 +34,7 @@ def register(sub):
     add_seed_arg(p, help="seed of the random starts")
     p.add_argument("--workers", type=int_arg("--workers", 1, 1024), default=None, help="processes for the local runs (default 1)")
     p.add_argument("--starts", type=int_arg("--starts", 1, 100000), default=None, help="starts, a scrambled Sobol set, every one screened (default 48; 96 in a granular medium)")
-    p.add_argument("--local", type=int_arg("--local", 1, 10000), default=None, help="screened starts refined at full resolution (default 4; 6 in a granular medium)")
+    p.add_argument("--local", type=int_arg("--local", 1, 10000), default=None, help="screened starts refined at full resolution, at most --starts (default 4; 6 in a granular medium)")
     p.add_argument("--min-joint-margin-deg", type=real_arg("--min-joint-margin-deg", 0.0, 180.0), default=None, metavar="DEG",
                    help="required margin to the joint limit at every instant (default 0)")
     p.add_argument("--min-clearance-m", type=real_arg("--min-clearance-m", 0.0, 1.0), default=None, metavar="M",
@@ -154,6 +154,9 @@ def run(args) -> int:
     k_o = 1.0 if args.k_o is None else args.k_o
     law = parse_medium(args.medium)
     optimizer = budget_for(optimizer, law, starts_given=args.starts is not None, local_given=args.local is not None)
+    if optimizer.n_local > optimizer.n_starts:  # each local run refines a start: 100 of 48 ran 48, silently
+        raise InputError(f"--local: {optimizer.n_local} local runs need as many starts; at most {optimizer.n_starts} "
+                         f"(--starts {optimizer.n_starts})")
     solver = solver_settings(args)
     output_path(args)
     written: list = []
