@@ -653,3 +653,66 @@ def test_an_mjcf_body_far_away_is_one_line_without_numpy_warnings(tmp_path, caps
     assert main(["robot", "show", str(tmp_path / "far.xml")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "lies 2e+300 m from the origin" in err, err
+
+
+def _second_review_cases(tmp):
+    ex = Path(__file__).resolve().parent.parent / "examples"
+    g = str(ex / "omega_turn.json")
+    sched = tmp / "turn.json"
+    assert main(["turn", "--angle", "90", "--gait", g, "-o", str(sched)]) == 0
+    return [  # (argv, needle, needs MuJoCo)
+        (["heightmap", "--grid", "16", "-o", str(tmp / "hm.png"), "--save", str(tmp / "hm.png")],
+         "--save: ", False),  # an npz archive replaced the figure
+        (["simulate", g, "--save", str(tmp / "y.png")], "must end with .json or .npz", False),  # JSON under .png
+        (["sweep", "--quick", "-o", str(tmp / "sw"), "--scheduler=tls://1.2.3.4:1"], "tls:// needs", False),
+        (["peg-map", "--quick", "-o", str(tmp / "pm"), "--scheduler=ucx://127.0.0.1:1"], "ucx:// needs", False),
+        (["export", str(sched), "--cycles", "5", "-o", str(tmp / "e.csv")], "--cycles: not with a schedule file", False),
+        (["mujoco", str(sched), "--cycles", "7"], "--cycles: not with a schedule file", True),
+        (["mujoco", g, "--gains", "1,2,3"], "--gains: only with --compliant", True),
+        (["mujoco", g, "--torque-reference", "raw"], "--torque-reference: only with --compliant", True),
+        (["mujoco", g, "-o", ""], "--output: ", True),
+        (["mujoco", g, "--frames", ""], "--frames: ", True),
+        (["mujoco", g, "-o", str(tmp / "m.json"), "--frames", str(tmp / "f.png"), "--animate", str(tmp / "a.mp4")],
+         "--animate: writing .mp4 needs ffmpeg", True),  # after the trial, its other outputs written
+    ]
+
+
+def test_what_a_second_review_found_is_one_line_before_any_work(tmp_path, capsys, monkeypatch):
+    """Review of the other commands (2026-12-25): flags ignored, outputs checked after the physics
+    or not at all, a 60-line traceback. Each now refused in one line, before any work."""
+    import shutil as shutil_mod
+    has_mujoco = True
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        has_mujoco = False
+    cases = _second_review_cases(tmp_path)
+    capsys.readouterr()
+    real_which = shutil_mod.which
+    monkeypatch.setattr(shutil_mod, "which", lambda name, *a, **k: None if name == "ffmpeg" else real_which(name, *a, **k))
+    before = sorted(p.name for p in tmp_path.iterdir())
+    for argv, needle, sim in cases:
+        if sim and not has_mujoco:
+            continue
+        try:
+            code = main(argv)
+        except SystemExit as e:
+            code = e.code
+        err = capsys.readouterr().err
+        assert code == 2 and err.count("\n") == 1 and needle in err, (argv[:2], err[:300])
+        assert sorted(p.name for p in tmp_path.iterdir()) == before, argv  # nothing written, no folder left
+
+
+def test_the_explorers_joint_commands_keep_the_joint_limit():
+    """The explorer's CSV download exported a serpenoid of 120 deg against theta_max 90 (the CLI
+    export refuses it): both go through omegaturn.export.check_joint_limits."""
+    from omegaturn._validate import InputError
+    from omegaturn.explore.state import ExplorerState
+    state = ExplorerState()
+    state.load_text(json.dumps({"template": "serpenoid", "joints": 8, "k": 1.5, "A_deg": 120.0, "kappa_deg": 0.0,
+                                "theta_max_deg": 90.0}), name="g.json")
+    with pytest.raises(InputError, match="refusing to export commands beyond the joint limit"):
+        state.joint_commands_csv()
+    state.load_text(json.dumps({"template": "serpenoid", "joints": 8, "k": 1.5, "A_deg": 60.0, "kappa_deg": 0.0,
+                                "theta_max_deg": 90.0}), name="g.json")
+    assert state.joint_commands_csv().count("\n") > 100

@@ -379,7 +379,7 @@ def test_mujoco_on_a_schedule_checks_the_robot_flag(tmp_path, examples_dir, caps
     capsys.readouterr()
     six = tmp_path / "six.json"
     six.write_text('{"joints": 6}')
-    rc = main(["mujoco", str(sched), "--cycles", "1", "--robot", str(six)])
+    rc = main(["mujoco", str(sched), "--robot", str(six)])
     err = capsys.readouterr().err
     assert rc == 2 and err == f"omegaturn: error: --robot: {six} has 6 yaw joints, the gait has 8\n", err
 

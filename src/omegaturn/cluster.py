@@ -24,8 +24,8 @@ Where a call chain passes through code that takes no ``scheduler`` argument (the
 local runs, :func:`omegaturn.sim.run_trials`), ``with using(cluster):`` makes the cluster the
 default of every :func:`~omegaturn._jobs.run_jobs` call inside the block that names none.
 
-Addresses (:func:`parse_address`): ``tcp://HOST:PORT`` (or ``tls://``, ``ws://``, ``wss://``, ``inproc://``)
-is an existing scheduler, e.g. one started by ``dask scheduler`` or by dask-jobqueue;
+Addresses (:func:`parse_address`): ``tcp://HOST:PORT`` (or ``ws://``, ``inproc://``; not
+``tls://``, ``wss://`` or ``ucx://``, which need certificates or UCX) is an existing scheduler, e.g. one started by ``dask scheduler`` or by dask-jobqueue;
 ``local[:N]`` starts a ``LocalCluster`` of N single-threaded worker processes on this machine
 (default: the cores this process may use), stopped when the block ends.
 """
@@ -49,7 +49,11 @@ __all__ = ["Cluster", "JobError", "SchedulerError", "connect", "using", "current
 #: How to get the optional packages, in every message that needs them.
 EXTRA_HINT = "pip install 'omegaturn[dask]'"
 
-_PROTOCOLS = ("tcp", "tls", "ws", "wss", "inproc", "ucx")
+_PROTOCOLS = ("tcp", "ws", "inproc")
+#: Protocols Dask knows that need what omegaturn does not pass: a TLS context (certificates) or the
+#: UCX package. They ended in a 60-line traceback (a TypeError in distributed.Client); now one line.
+_UNSUPPORTED = {"tls": "a TLS security context (certificates)", "wss": "a TLS security context (certificates)",
+                "ucx": "the UCX communication package"}
 
 _CURRENT: contextvars.ContextVar = contextvars.ContextVar("omegaturn_scheduler", default=None)
 
@@ -90,8 +94,9 @@ def parse_address(text: str) -> tuple[str, Any]:
     Parameters
     ----------
     text : str
-        The address: ``tcp://HOST:PORT`` (or ``tls://``, ``ws://``, ``wss://``, ``inproc://``,
-        ``ucx://``), or ``local`` / ``local:N`` with N in [1, 1024]; surrounding whitespace is ignored.
+        The address: ``tcp://HOST:PORT`` (or ``ws://``, ``inproc://``; ``tls://``, ``wss://`` and
+        ``ucx://`` are refused: they need certificates or UCX), or ``local`` / ``local:N`` with N in
+        [1, 1024]; surrounding whitespace is ignored.
 
     Returns
     -------
@@ -113,6 +118,9 @@ def parse_address(text: str) -> tuple[str, Any]:
     m = re.fullmatch(r"([a-z]+)://(\S+)", t)
     if m and m.group(1) in _PROTOCOLS:
         return "remote", t
+    if m and m.group(1) in _UNSUPPORTED:
+        raise SchedulerError(f"scheduler: {m.group(1)}:// needs {_UNSUPPORTED[m.group(1)]}, which omegaturn does not "
+                             f"pass to Dask; give tcp://HOST:PORT (through an SSH tunnel for a remote cluster)")
     raise SchedulerError(f"scheduler: expected tcp://HOST:PORT (a running Dask scheduler) or local[:N], "
                          f"got {show(text)}")
 

@@ -28,7 +28,7 @@ from ._fsio import write_text
 from ._validate import InputError, check_choice, check_int, check_real, show
 from .gaits.base import Gait
 
-__all__ = ["CommandSettings", "JointCommands", "joint_commands", "FORMATS", "ROS_NAME"]
+__all__ = ["CommandSettings", "JointCommands", "joint_commands", "check_joint_limits", "FORMATS", "ROS_NAME"]
 
 #: File formats of :meth:`JointCommands.save`, by name.
 FORMATS = ("csv", "json", "ros2")
@@ -263,3 +263,34 @@ def joint_commands(gait: Gait, settings: CommandSettings = CommandSettings()) ->
     for i in range(1, N + 1):
         names += [f"joint_{2 * i - 1:02d}_yaw_{i}", f"joint_{2 * i:02d}_pitch_{i}"]
     return JointCommands(t, out, tuple(names), vel, settings.rate_hz)
+
+
+def check_joint_limits(cmds: JointCommands, robot, layout: str = "yaw-pitch") -> None:
+    """Refuse (InputError, one line) joint commands beyond the robot's limits: each yaw joint against
+    its own limit, every other joint (pitch) against the smallest (``theta_max``). What ``omegaturn
+    export`` and the explorer's download send to servos passes through here.
+
+    Parameters
+    ----------
+    cmds : JointCommands
+        The commands (rad).
+    robot : Robot
+        Its joint limits.
+    layout : {"yaw", "yaw-pitch"}
+        ``CommandSettings.layout`` of the commands (``yaw-pitch``: yaw joints at the even columns).
+    """
+    import math
+
+    import numpy as np
+    angles = np.abs(np.asarray(cmds.angles, dtype=float))
+    yaw = angles if layout == "yaw" else angles[:, 0::2]
+    over = [i for i, (a, lim) in enumerate(zip(yaw.max(axis=0), robot.limits), 1) if a > lim + 1e-9]
+    if over:
+        j = over[0]
+        raise InputError(f"gait: yaw joint {j} reaches {math.degrees(float(yaw[:, j - 1].max())):.1f} deg, beyond "
+                         f"its limit {math.degrees(robot.limits[j - 1]):g} deg (theta_max_deg / joint_limits_deg); "
+                         "refusing to export commands beyond the joint limit")
+    peak = math.degrees(float(angles.max())) if angles.size else 0.0
+    if peak > robot.theta_max_deg + 1e-9:  # a pitch joint: held to the robot's (smallest) limit
+        raise InputError(f"gait: peak joint angle {peak:.1f} deg exceeds theta_max_deg {robot.theta_max_deg:g}; "
+                         "refusing to export commands beyond the joint limit")

@@ -11,7 +11,7 @@ __all__ = ["simulate_schedule_command", "mujoco_schedule_command"]
 
 def mujoco_schedule_command(args, env, sim, model) -> int:
     """``omegaturn mujoco SCHEDULE.json``: open-loop seeded trials of the whole schedule; prints
-    the heading change against the quasi-static prediction (--cycles is ignored)."""
+    the heading change against the quasi-static prediction (--cycles is refused: the segments set it)."""
 
     from .._validate import InputError
     from ..quasistatic import NotConvergedError

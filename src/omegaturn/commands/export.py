@@ -34,8 +34,8 @@ def register(sub):
                    metavar="HZ", help="command rate in Hz (default 50)")
     p.add_argument("--rate", dest="rate_hz", type=real_arg("--rate", 0.0, 1e4, lo_open=True),
                    help=argparse.SUPPRESS)
-    p.add_argument("--cycles", type=int_arg("--cycles", 1, 10000), default=1, metavar="INT",
-                   help="gait cycles to write (default 1)")
+    p.add_argument("--cycles", type=int_arg("--cycles", 1, 10000), default=None, metavar="INT",
+                   help="gait cycles to write (default 1; not with a schedule file, whose segments set them)")
     p.add_argument("--layout", choices=("pitch-yaw", "yaw"), default="pitch-yaw",
                    help="pitch-yaw: all 2N joints (default); yaw: the N yaw joints only")
     p.add_argument("--joint-names", default=None, metavar="A,B,...",
@@ -60,18 +60,20 @@ def run(args) -> int:
     import math
 
     from .._validate import InputError
-    from ..export import CommandSettings, joint_commands
+    from ..export import CommandSettings, check_joint_limits, joint_commands
     from ..io import load_gait
 
     output_path(args.output, flag="--output", suffixes=OUTPUT_SUFFIXES)
     fmt = _format(args)
-    settings = CommandSettings(period_s=args.period_s, rate_hz=args.rate_hz, cycles=args.cycles,
+    from ..schedule import is_schedule_file
+    if args.cycles is not None and is_schedule_file(args.gait):  # it was ignored: the whole schedule is written
+        raise InputError("--cycles: not with a schedule file (its segments set the cycles)")
+    settings = CommandSettings(period_s=args.period_s, rate_hz=args.rate_hz, cycles=args.cycles or 1,
                                layout=args.layout)
     n = settings.period_s * settings.rate_hz * settings.cycles
     if n > 10_000_000:
         raise InputError(f"--period-s x --rate-hz x --cycles: {n:.3g} samples; at most 1e7")
-    from ..schedule import is_schedule_file
-    if is_schedule_file(args.gait):  # a schedule file (issue 13): its whole length, --cycles ignored
+    if is_schedule_file(args.gait):  # a schedule file (issue 13): its whole length
         from ..schedule import load_schedule, schedule_commands
         sched, robot = load_schedule(args.gait)
         cmds = schedule_commands(sched, settings)
@@ -82,17 +84,7 @@ def run(args) -> int:
         cmds = cmds.renamed([s.strip() for s in args.joint_names.split(",")])
     robot = robot_spec_from_args(args, robot)
     peak = math.degrees(float(abs(cmds.angles).max()))
-    yaw = cmds.angles if settings.layout == "yaw" else cmds.angles[:, 0::2]
-    over = [i for i, (a, lim) in enumerate(zip(abs(yaw).max(axis=0), robot.limits), 1) if a > lim + 1e-9]
-    if over:
-        j = over[0]
-        raise InputError(f"gait: yaw joint {j} reaches {math.degrees(float(abs(yaw[:, j - 1]).max())):.1f} deg, beyond "
-                         f"its limit {math.degrees(robot.limits[j - 1]):g} deg (theta_max_deg / joint_limits_deg); refusing to "
-                         "export commands beyond "
-                         "the joint limit")
-    if peak > robot.theta_max_deg + 1e-9:  # a pitch joint: held to the robot's (smallest) limit
-        raise InputError(f"gait: peak joint angle {peak:.1f} deg exceeds theta_max_deg {robot.theta_max_deg:g}; "
-                         "refusing to export commands beyond the joint limit")
+    check_joint_limits(cmds, robot, settings.layout)
     cmds.save(args.output, fmt)
     print(f"wrote {args.output} ({fmt}): {len(cmds.time_s)} samples x {len(cmds.names)} joints, "
           f"peak {peak:.1f} deg")

@@ -121,7 +121,6 @@ def _gait_and_robot(args):
 
 
 def run(args) -> int:
-    from .._fsio import check_output_file
     from .._validate import check_choice
     from ..geometry.feasibility import feasibility_map
     from ..geometry.height import height_function
@@ -139,8 +138,9 @@ def run(args) -> int:
     solver = solver_settings(args)
     from ._common import FIGURE_SUFFIXES
     output_path(args, suffixes=FIGURE_SUFFIXES)
-    if args.save:
-        check_output_file(args.save, name="save")
+    if args.save is not None:  # '' too; a .npz archive under a picture's name replaced the figure
+        from ._common import output_path as checked
+        checked(args.save, flag="--save", suffixes=(".npz",))
     rot, ok = rotation_per_cycle([gait], robot, law, solver)
     integrated = math.degrees(float(rot[0])) if bool(ok[0]) else None
     hfs, fms, out = [], [], {}

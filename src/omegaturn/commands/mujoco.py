@@ -9,6 +9,7 @@ import contextlib
 import json
 import sys
 
+from .._validate import InputError
 from ._common import FIGURE_SUFFIXES, add_scheduler_arg, add_seed_arg, int_arg, output_path, real_arg, scheduler_from_args
 
 
@@ -140,7 +141,8 @@ def register(sub):
     p.add_argument("--spacing-bl", type=real_arg("--spacing-bl", 0.0, 10.0, lo_open=True), default=None, help="peg spacing, centre to centre (body lengths)")
     p.add_argument("--peg-diameter-m", type=real_arg("--peg-diameter-m", 0.0, 1.0, lo_open=True), default=None, help="peg diameter (m; default 0.025)")
     p.add_argument("--rock-diameter-bl", type=real_arg("--rock-diameter-bl", 0.0, 5.0, lo_open=True), default=None, help="mean rock diameter (body lengths; default 0.3)")
-    p.add_argument("--cycles", type=int_arg("--cycles", 1, 1000), default=3, help="gait cycles per trial (default 3)")
+    p.add_argument("--cycles", type=int_arg("--cycles", 1, 1000), default=None,
+                   help="gait cycles per trial (default 3; not with a schedule file, whose segments set them)")
     p.add_argument("--trials", type=int_arg("--trials", 1, 100000), default=1, help="seeded trials, 1 to 100000 (default 1)")
     add_seed_arg(p, help="seed of the trials' start poses and rocks")
     p.add_argument("--compliant", action="store_true", help="compliant omega turn: admittance control, eq. (6)")
@@ -229,21 +231,41 @@ def _notes(ts, sim):
                          f"(seed {bad.seed}: {bad.message})\n")
 
 
+def _check_writers(args) -> None:
+    """What the animation and video writers need, before any physics (they failed after the trial,
+    its other outputs written): ffmpeg for an .mp4, a renderer for --video."""
+    import shutil
+    for flag in ("animate", "video"):
+        path = getattr(args, flag)
+        if path and path.lower().endswith(".mp4") and shutil.which("ffmpeg") is None:
+            raise InputError(f"--{flag}: writing .mp4 needs ffmpeg on the PATH; give a .gif file")
+    if args.video:
+        from ..sim.render import check_renderer
+        check_renderer()
+
+
 def run(args) -> int:
     from ..io import load_gait
     from ..sim.stability import UnstableSimulationError
     _require_sim()
     from ..sim.trials import run_trials
 
-    for dest, name in OUTPUTS:  # every output path is checked before any physics runs
-        if getattr(args, dest):
+    for dest, name in OUTPUTS:  # every output path is checked before any physics runs ('' too)
+        if getattr(args, dest) is not None:
             output_path(getattr(args, dest), flag="--" + name, suffixes=OUTPUT_SUFFIXES[dest])
+    _check_writers(args)
     workers = check_workers(args)
     from ..schedule import is_schedule_file
     if is_schedule_file(args.gait):  # issue 13: open-loop trials of a schedule (commands._schedule)
         from ._schedule import mujoco_schedule_command
-        return mujoco_schedule_command(args, environment_from_args(args), sim_from_args(args, args.cycles),
+        if args.cycles is not None:  # it was ignored (the segments' cycles run)
+            raise InputError("--cycles: not with a schedule file (its segments set the cycles)")
+        return mujoco_schedule_command(args, environment_from_args(args), sim_from_args(args, 3),
                                        model_from_args(args))
+    args.cycles = 3 if args.cycles is None else args.cycles
+    for dest, flag in (("gains", "--gains"), ("deadband_nm", "--deadband-nm"), ("torque_reference", "--torque-reference")):
+        if getattr(args, dest, None) is not None and not args.compliant:  # the open loop ignored it
+            raise InputError(f"{flag}: only with --compliant (it would be ignored)")
     gait, robot = load_gait(args.gait)
     from ._common import robot_spec_from_args
     robot = robot_spec_from_args(args, robot)

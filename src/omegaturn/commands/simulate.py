@@ -25,7 +25,7 @@ def register(sub):
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.add_argument("--frames", metavar="PNG", help="write time-lapse frames of the body (.png, .pdf, .svg, .jpg)")
     p.add_argument("--animate", metavar="GIF", help="write a top-view animation (.gif, or .mp4 where ffmpeg exists)")
-    p.add_argument("--save", metavar="FILE", help="write the full result (.npz arrays, otherwise JSON)")
+    p.add_argument("--save", metavar="FILE", help="write the full result: .npz (arrays) or .json")
     add_solver_args(p)
     g = p.add_argument_group("robot (overrides the gait file's robot keys)")
     add_robot_args(g, joints=False)
@@ -35,7 +35,7 @@ def register(sub):
 def _check_outputs(args):
     """Every output path is checked before any work, so a bad one costs nothing."""
     if args.save is not None:
-        output_path(args.save, flag="--save")
+        output_path(args.save, flag="--save", suffixes=(".json", ".npz"))
     if args.frames is not None:
         output_path(args.frames, flag="--frames", suffixes=FIGURE_SUFFIXES)
     if args.animate is not None:

@@ -256,14 +256,17 @@ class ExplorerState:
         Returns
         -------
         str
-            The CSV text (as ``omegaturn export`` writes it); InputError while the inputs are bad.
+            The CSV text (as ``omegaturn export`` writes it); InputError while the inputs are bad
+            or the commands go beyond the robot's joint limits.
         """
         import os
         import tempfile
 
-        from ..export import CommandSettings, joint_commands
-        gait, _, _ = self._inputs.build()
-        cmds = joint_commands(gait, CommandSettings(period_s=period_s, rate_hz=rate_hz))
+        from ..export import CommandSettings, check_joint_limits, joint_commands
+        gait, robot, _ = self._inputs.build()
+        settings = CommandSettings(period_s=period_s, rate_hz=rate_hz)
+        cmds = joint_commands(gait, settings)
+        check_joint_limits(cmds, robot, settings.layout)  # as `omegaturn export`: these go to servos
         with tempfile.TemporaryDirectory() as d:  # JointCommands writes files only; read it back
             p = os.path.join(d, "commands.csv")
             cmds.save_csv(p)

@@ -19,6 +19,20 @@ from .scene import build_scene
 __all__ = ["render_video"]
 
 
+def check_renderer() -> None:
+    """InputError (one line) when MuJoCo cannot render here (no display, EGL or OSMesa): checked
+    before a trial runs, not after its physics (``mujoco --video``)."""
+    mujoco = mujoco_module()
+    import warnings
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # GLFW warns before failing without a display
+            mujoco.Renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), height=16, width=16).close()
+    except Exception as e:  # no display / no EGL / no OSMesa
+        raise InputError(f"video: MuJoCo cannot render here ({type(e).__name__}: {e}); set MUJOCO_GL=egl or "
+                         "osmesa where available, or use the matplotlib animation") from None
+
+
 def render_video(result, path, *, fps: int = 20, max_frames: int = 200, width: int = 640,
                  height: int = 480) -> Path:
     """Replay a trial's recorded ``qpos`` in its rebuilt scene and write a GIF (or MP4 with ffmpeg),
