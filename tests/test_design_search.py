@@ -187,14 +187,16 @@ def test_optimum_does_not_depend_on_the_blas_thread_count(tmp_path):
 
 def test_result_is_checked_at_the_refined_time_step(two_seeds):
     # The search simulates at a fixed n_steps (here 32); the result is simulated again as
-    # `simulate` does, with the step refined until the body turns <= 10 deg per step. Both resolve
-    # these gaits to far below 0.1 deg (the message would say otherwise), and the refined count is
-    # never below the search's.
+    # `simulate` does, with the step refined until the body turns <= 10 deg per step and the
+    # rotation agrees with the one at twice the steps. For these gaits 32 steps are too coarse by
+    # that check (0.15 deg from 32 to 64 steps), so the refined count is above the search's and the
+    # message says so wherever the two differ by more than 0.1 deg.
     for res in two_seeds:
         ref = res.history["refined"]
         assert ref["search_n_steps"] == SOLVER.n_steps and ref["n_steps"] >= SOLVER.n_steps and ref["resolved"]
-        assert abs(ref["objective_deg"] - res.objective_deg) <= 0.1
-        assert "refined simulation" not in res.message
+        off = abs(ref["objective_deg"] - res.objective_deg)
+        assert ("refined simulation" in res.message) == (off > 0.1), (off, res.message)
+        assert ref["n_steps"] > SOLVER.n_steps and off < 0.5
 
 
 def test_warm_start_from_a_neighbour_is_never_lost(two_seeds):

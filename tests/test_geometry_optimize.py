@@ -144,7 +144,9 @@ def test_saved_gait_file_runs_in_simulate(direct, tmp_path, capsys):
     assert gait == direct.gait and np.isclose(robot.theta_max, ROBOT.theta_max)
     assert main(["simulate", str(path), "--steps", "32", "--quad", "2", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert np.isclose(out["rotation_deg_per_cycle"], direct.objective_deg, atol=1e-9)
+    # simulate refines the search's 32 steps as the optimizer's own check of its result did
+    assert np.isclose(out["rotation_deg_per_cycle"], direct.history["refined"]["objective_deg"], atol=1e-9)
+    assert out["n_steps"] == direct.history["refined"]["n_steps"]
     assert out["joint_limit_ok"] and not out["self_collision"]
 
 

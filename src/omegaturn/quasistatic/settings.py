@@ -45,10 +45,19 @@ class SolverSettings:
         than at 1024, at 8 steps (26.8 deg) 0.7 % more, at 16 (13.4 deg) 0.9 % less; the example
         offset turn at 8 steps (34.4 deg) 1.2 % less, at 16 (17.2 deg) 1.2 % more; the example
         omega turn moves 12.7 deg per step at the default 64.
+    resolution_tol : float
+        Largest change of the rotation per cycle from ``n_steps`` to ``2 n_steps`` for a resolved
+        result of :func:`~omegaturn.quasistatic.simulate` (rad), or 1e-3 of the rotation if that is
+        larger; default 0.1 deg. The step limits alone let kinks of the Coulomb and granular
+        connections through: random gaits turning 1.7 to 6.8 deg per step were 0.15 to 0.59 deg
+        off (up to 24 %) and marked resolved; the example gaits change by at most 0.058 deg from
+        64 to 128 steps (the omega turn in the granular and anisotropic media).
     refine : bool
         Let :func:`~omegaturn.quasistatic.simulate` double ``n_steps`` (up to ``max_steps``) until
-        ``max_step_turn`` and ``max_step_joint`` hold; when False, or at ``max_steps``, a coarser
-        result is returned marked ``resolved = False`` with a message.
+        ``max_step_turn`` and ``max_step_joint`` hold and the rotation per cycle agrees with the one
+        at twice the steps (``resolution_tol``; the result is the coarser of the two); when False,
+        or at ``max_steps``, a coarser result is returned marked ``resolved = False`` with a
+        message (without ``refine`` the agreement is not checked).
     max_steps : int
         Upper limit of the refinement.
     n_quad : int
@@ -88,6 +97,7 @@ class SolverSettings:
     max_step_joint: float = math.radians(30.0)
     refine: bool = True
     max_steps: int = 4096
+    resolution_tol: float = math.radians(0.1)
 
     def __post_init__(self):
         object.__setattr__(self, "n_steps", check_int("n_steps", self.n_steps, 4, 100000))
@@ -107,10 +117,25 @@ class SolverSettings:
         if not isinstance(self.refine, bool):
             raise InputError("refine: must be true or false")
         object.__setattr__(self, "max_steps", check_int("max_steps", self.max_steps, 4, 100000))
+        object.__setattr__(self, "resolution_tol",
+                           check_real("resolution_tol", self.resolution_tol, 0.0, math.pi, lo_open=True))
 
-    def under_resolved(self, turn: float, joint: float, n_steps: int) -> str | None:
+    def resolution_limit(self, rotation: float) -> float:
+        """The largest change of a rotation per cycle of ``rotation`` (rad) between ``n`` and ``2 n``
+        steps for a resolved result: ``resolution_tol``, or 1e-3 of the rotation if larger (rad).
+
+        Parameters
+        ----------
+        rotation : float
+            Rotation per cycle (rad).
+        """
+        return max(self.resolution_tol, 1e-3 * abs(rotation))
+
+    def under_resolved(self, turn: float, joint: float, n_steps: int, change: float | None = None,
+                       rotation: float = 0.0) -> str | None:
         """Why a converged result at ``n_steps`` per cycle is too coarse (the body turns more than
-        ``max_step_turn``, or a joint moves more than ``max_step_joint``, in one step), or None.
+        ``max_step_turn``, or a joint moves more than ``max_step_joint``, in one step, or its
+        rotation per cycle changed by more than :meth:`resolution_limit` from half the steps), or None.
 
         Parameters
         ----------
@@ -120,6 +145,10 @@ class SolverSettings:
             Largest change of a joint angle in one time step (rad).
         n_steps : int
             Time steps per cycle of the result.
+        change : float, optional
+            Change of the rotation per cycle from ``n_steps / 2`` steps (rad); None: not checked.
+        rotation : float
+            The rotation per cycle (rad), for the relative part of the limit.
         """
         if turn > self.max_step_turn:
             return (f"the body turns {math.degrees(turn):.1f} deg in one of the {n_steps} time steps per "
@@ -127,6 +156,9 @@ class SolverSettings:
         if joint > self.max_step_joint:
             return (f"a joint moves {math.degrees(joint):.1f} deg in one of the {n_steps} time steps per "
                     f"cycle (limit {math.degrees(self.max_step_joint):.1f} deg)")
+        if change is not None and change > self.resolution_limit(rotation):
+            return (f"the rotation per cycle changes by {math.degrees(change):.3g} deg from {n_steps // 2} to "
+                    f"{n_steps} time steps per cycle (limit {math.degrees(self.resolution_limit(rotation)):.3g} deg)")
         return None
 
 

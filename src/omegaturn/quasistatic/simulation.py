@@ -11,7 +11,7 @@ velocity per unit *phase* is found from the shape's phase derivative (paper, sec
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +23,7 @@ from ..robot import Robot, chain_kinematics, joint_limit_margin, mean_frame, sel
 from .balance import (CYCLE_BACKENDS, BodyVelocity, cycle_links, have_numba, rescale_twist,
                       solve_body_velocity, solver_argument)
 from .elements import body_elements
+from .resolution import solve_resolved
 from .scaling import length_factor, power_of_two_inverse
 from .se2 import compose_steps, se2_compose, se2_exp_steps, se2_inverse
 from .settings import GRAVITY, NotConvergedError, SolverSettings
@@ -361,35 +362,6 @@ class SimulationResult:
         return plot_frames(self, **kw)
 
 
-def _solve_resolved(gait, robot, law, solver):
-    """Body velocities of one cycle at ``solver.n_steps``, doubled until the body turns at most
-    ``solver.max_step_turn`` per step (when ``solver.refine``, up to ``solver.max_steps``).
-
-    Returns ``(BodyVelocity, solver actually used, max turn per step (rad), max joint motion per
-    step (rad))``."""
-    while True:
-        tau_mid = phase_grid(solver.n_steps, midpoints=True)
-        bv, _ = cycle_twists(*gait.angles_and_rates(tau_mid), robot, law, solver, gait.support(tau_mid))
-        turn = float(np.max(np.abs(bv.xi[:, 2]))) * 2 * np.pi / solver.n_steps
-        joint = max_joint_step(gait.angles(np.arange(solver.n_steps + 1) * (2 * np.pi / solver.n_steps)))
-        if (not bv.converged.all() or not np.isfinite(turn) or solver.under_resolved(turn, joint, solver.n_steps) is None
-                or not solver.refine or 2 * solver.n_steps > solver.max_steps):
-            return bv, solver, turn, joint
-        solver = replace(solver, n_steps=2 * solver.n_steps)
-
-
-def max_joint_step(theta) -> float:
-    """Largest change of a joint angle between consecutive samples (rad).
-
-    Parameters
-    ----------
-    theta : ndarray, shape (K+1, N)
-        Joint angles at the ends of ``K`` time steps.
-    """
-    theta = np.asarray(theta, dtype=float)
-    return float(np.max(np.abs(np.diff(theta, axis=0)))) if theta.shape[0] > 1 and theta.size else 0.0
-
-
 def _world_motion(gait, robot, solver, xi, cycles):
     """World poses of the chain at the step ends of ``cycles`` cycles from the body velocities.
 
@@ -481,8 +453,8 @@ def simulate(gait: Gait, robot: Robot | None = None, medium: ForceLaw | None = N
         raise InputError(f"joints: gait has {gait.n_joints} joints but the robot has {robot.n_joints}")
     law = Coulomb() if medium is None else medium
     cycles = check_int("cycles", cycles, 1, 10000)
-    bv, solver, turn, joint = _solve_resolved(gait, robot, law, solver)
-    coarse = solver.under_resolved(turn, joint, solver.n_steps)
+    bv, solver, turn, joint, rot, change = solve_resolved(gait, robot, law, solver, cycle_twists)
+    coarse = solver.under_resolved(turn, joint, solver.n_steps, change, rot if np.isfinite(rot) else 0.0)
     tau, theta, link_angle, link_centre, com, heading, clearance = _world_motion(
         gait, robot, solver, bv.xi, cycles)
     T = solver.n_steps

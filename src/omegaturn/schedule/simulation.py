@@ -21,7 +21,7 @@ import numpy as np
 from .._validate import InputError
 from ..media import Coulomb, ForceLaw
 from ..quasistatic import SolverSettings, compose_steps, cycle_twists, se2_compose, se2_exp_steps, se2_inverse
-from ..quasistatic.simulation import max_joint_step
+from ..quasistatic.resolution import max_joint_step
 from ..robot import Robot, chain_kinematics, joint_limit_margin, mean_frame, self_collision_clearance
 from .segments import Schedule
 
