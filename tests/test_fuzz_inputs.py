@@ -153,3 +153,45 @@ def test_any_value_in_a_validated_field_is_one_short_line(field, value):
         assert "\n" not in msg and len(msg) <= 160, msg
         assert msg.split(":")[0] in {"joints", "link_length_m", "theta_max_deg", "link_mass_kg",
                                      "link_width_m", "layout", "cycles", "rate_hz"}, msg
+
+
+#: Values at the edges of the floats: the random draws above rarely put one on the field where it
+#: breaks (a 1e-320 kg link mass passed the (0, 1000] check and overflowed in the solver's
+#: rescaling, review 2026-12-25), so every numeric key of a gait file gets each of them.
+EDGE_VALUES = ["5e-324", "1e-320", "2.2250738585072014e-308", "1e-306", "1e-300", "1e-200", "-1e-320",
+               "1e308", "1.7976931348623157e308", "-1e308", "1e-12", "1e12"]
+NUMERIC_KEYS = [k for k, v in GOOD.items() if isinstance(v, float)] + ["link_length_m", "link_width_m",
+                                                                      "theta_max_deg", "link_mass_kg"]
+
+
+@pytest.mark.slow(reason="fuzzes every numeric key of a gait file with the floats' edge values")
+@pytest.mark.parametrize("key", NUMERIC_KEYS)
+def test_every_numeric_key_at_the_edges_of_the_floats(key):
+    """Each numeric key of a gait file with each edge value: one line and exit 2, or a converged
+    number (0), or not converged (3): never a traceback, a NumPy warning or a second line."""
+    import warnings
+    for value in EDGE_VALUES:
+        body = ", ".join(f"{json.dumps(k)}: {json.dumps(v)}" for k, v in GOOD.items() if k != key)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)  # a numpy overflow printed lines of its own
+            _simulate_bytes(("{" + body + f", {json.dumps(key)}: {value}" + "}").encode())
+
+
+@pytest.mark.slow(reason="fuzzes granular tables scaled to the floats' edges")
+@pytest.mark.parametrize("columns", [(1,), (2,), (1, 2)])
+def test_granular_columns_scaled_to_the_edges_of_the_floats(columns):
+    """The preset table with force columns multiplied by each scale: one line and exit 2 (a column
+    whose largest value is below 1e-306) or a number; both columns at 1e-320 overflowed in the
+    solver's rescaling (review 2026-12-25)."""
+    lines = _TABLE.decode("utf-8").splitlines()
+    head = next(i for i, ln in enumerate(lines) if ln and not ln.startswith("#"))
+    good = json.dumps(GOOD).encode()
+    for scale in (1e-330, 1e-318, 1e-307, 1e-300, 1e-150, 1e150, 1e99):
+        rows = []
+        for ln in lines[head + 1:]:
+            cells = ln.split(",")
+            if len(cells) > max(columns) and not ln.startswith("#"):
+                for c in columns:
+                    cells[c] = repr(float(cells[c]) * scale)
+            rows.append(",".join(cells))
+        _simulate_bytes(good, medium_table="\n".join(lines[:head + 1] + rows).encode())
