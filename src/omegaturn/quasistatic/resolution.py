@@ -35,12 +35,28 @@ def solve_resolved(gait, robot, law, solver, cycle_twists):
     ``solver.max_steps``) until the body turns at most ``solver.max_step_turn`` and a joint moves at
     most ``solver.max_step_joint`` per step, and then until the rotation per cycle agrees with the
     one at twice the steps (``solver.resolution_limit``): the coarser of the two is returned.
-    ``cycle_twists`` is :func:`omegaturn.quasistatic.cycle_twists` (passed in: it lives in the module
-    that uses this one).
 
-    Returns ``(BodyVelocity, solver actually used, max turn per step (rad), max joint motion per
-    step (rad), rotation per cycle (rad), change of the rotation from half the steps (rad) where
-    that comparison failed at ``max_steps``, else None)."""
+    Parameters
+    ----------
+    gait : Gait
+        The gait.
+    robot : Robot
+        The robot.
+    law : ForceLaw
+        The medium.
+    solver : SolverSettings
+        Where to start (``n_steps``) and the limits.
+    cycle_twists : callable
+        :func:`omegaturn.quasistatic.cycle_twists` (passed in: it lives in the module that uses
+        this one).
+
+    Returns
+    -------
+    tuple
+        ``(BodyVelocity, solver actually used, max turn per step (rad), max joint motion per step
+        (rad), rotation per cycle (rad), change of the rotation from half the steps (rad) where that
+        comparison failed at max_steps, else None)``.
+    """
     bv, turn, joint, rot = _solve_at(gait, robot, law, solver, cycle_twists)
     change = None
     while bv.converged.all() and np.isfinite(turn) and solver.refine and 2 * solver.n_steps <= solver.max_steps:
