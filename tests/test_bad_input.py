@@ -716,3 +716,39 @@ def test_the_explorers_joint_commands_keep_the_joint_limit():
     state.load_text(json.dumps({"template": "serpenoid", "joints": 8, "k": 1.5, "A_deg": 60.0, "kappa_deg": 0.0,
                                 "theta_max_deg": 90.0}), name="g.json")
     assert state.joint_commands_csv().count("\n") > 100
+
+
+def test_what_the_last_review_found(tmp_path, capsys, examples_dir):
+    """A sixth review (2026-12-25): a ZeroDivisionError for a 1e-170 m body (its length squared
+    underflowed; links now >= 1e-150 m), under-resolved schedules printed or planned silently,
+    messages that named the wrong field or contradicted themselves."""
+    g, fwd = str(examples_dir / "omega_turn.json"), str(examples_dir / "serpenoid.json")
+
+    def run(argv):
+        try:
+            code = main(argv)
+        except SystemExit as e:
+            code = e.code
+        return code, capsys.readouterr()
+
+    code, cap = run(["turn", "--angle", "90", "--gait", g, "--link-length-m", "1e-170", "--link-width-m", "1e-171",
+                     "-o", str(tmp_path / "tn" / "x.json")])
+    assert code == 2 and cap.err.count("\n") == 1 and "link_length_m: " in cap.err and "[1e-150, 10]" in cap.err
+    code, cap = run(["turn", "--angle", "1e-9", "--gait", g, "-o", str(tmp_path / "t.json")])
+    assert code == 2 and cap.err.startswith("omegaturn: error: argument --angle: 1e-09 needs no turn")
+    code, cap = run(["turn", "--angle", "135", "--gait", g, "--forward", fwd, "--blend-cycles", "1e-9",
+                     "-o", str(tmp_path / "tb.json")])
+    assert code == 3 and cap.err.count("\n") == 1 and "under-resolved" in cap.err  # planned +135.000 silently
+    code, cap = run(["turn", "--angle", "135", "--gait", g, "--forward", fwd, "-o", str(tmp_path / "s.json")])
+    d = json.loads((tmp_path / "s.json").read_text())
+    for seg in d["segments"]:
+        if "blend_cycles" in seg:
+            seg["blend_cycles"] = 1e-9
+    (tmp_path / "b.json").write_text(json.dumps(d))
+    code, cap = run(["simulate", str(tmp_path / "b.json")])
+    assert code == 0 and cap.err.startswith("omegaturn: warning: converged but under-resolved: a joint moves")
+    code, cap = run(["optimize", "--link-length-m", "1e-5", "--link-width-m", "1e-6", "-o", str(tmp_path / "o.json")])
+    assert code == 2 and cap.err.startswith("omegaturn: error: link_length_m: 1e-05 m links leave")
+    code, cap = run(["export", g, "--period-s", "1", "--rate-hz", "7.9999999", "-o", str(tmp_path / "x.csv")])
+    assert code == 2 and "7.9999999 samples per gait cycle" in cap.err  # it read "8 ...; at least 8"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b.json", "s.json"]

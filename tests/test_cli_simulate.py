@@ -151,9 +151,9 @@ def test_gaits_lists_the_robot_keys_with_ranges_that_hold(capsys):
         if r["range"][0] == "(":  # an open lower bound: the bound itself is refused
             with pytest.raises(ValueError, match=f"^{key}"):
                 gait_from_dict(dict(base, **{key: lo}))
-        else:  # closed (1e-306: below it the solvers' power-of-two rescaling is not representable)
-            assert lo == 1e-306
-            gait_from_dict(dict(base, **{key: lo}, link_width_m=lo))
+        else:  # closed: 1e-306 kg (the loads' rescaling), 1e-150 m (squared lengths stay normal floats)
+            assert lo == (1e-306 if key == "link_mass_kg" else 1e-150)
+            gait_from_dict(dict(base, **{key: lo}, **({"link_width_m": lo} if key == "link_length_m" else {})))
             for below in (lo * (1 - 1e-9), 1e-320, 0.0):  # the length is checked before the width
                 with pytest.raises(ValueError, match=f"^{key}"):
                     gait_from_dict(dict(base, **{key: below}))

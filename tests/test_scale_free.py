@@ -95,13 +95,15 @@ def test_granular_table_scale(scale):
     assert _deg(ROBOT, _granular_table(scale), solver) == pytest.approx(ref, abs=TOL_DEG)
 
 
-@pytest.mark.parametrize("length", [1e-250, 1e-200, 1e-150, 1e-20, 1e-10, 1e-8, 1e-7, 1e-4, 5.0])
+@pytest.mark.parametrize("length", [1e-149, 1e-120, 1e-20, 1e-10, 1e-8, 1e-7, 1e-4, 5.0])
 @pytest.mark.parametrize("law", [None, Viscous()], ids=["coulomb", "viscous"])
 def test_length_scale(length, law):
     """Lengths scale the translation and leave the rotation (the body frame's turn) unchanged: the
     rotation to 1e-9 deg and the displacement in body lengths to 1e-9 relative. Links of 1e-10 to
     1e-7 m (inside the loads' 2^-32..2^32 range, so not rescaled) converged at no time step, and at
-    1e-200 m the displacement read 0.0 BL (its square underflowed), both as converged runs."""
+    1e-200 m the displacement read 0.0 BL (its square underflowed), both as converged runs. Links
+    below 1e-150 m are refused (Robot: squared lengths and areas in body lengths must stay normal
+    floats), the 1e-149 m body still 9 links of its width ratio."""
     ref = simulate(GAIT, ROBOT, law, FAST).metrics()
     robot = ROBOT.with_(link_length_m=length, link_width_m=length * ROBOT.link_width_m / ROBOT.link_length_m)
     m = simulate(GAIT, robot, law, FAST).metrics()

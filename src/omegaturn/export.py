@@ -76,8 +76,8 @@ class CommandSettings:
         period, rate = float(self.period_s), float(self.rate_hz)
         n = period * rate
         if not n >= MIN_SAMPLES_PER_CYCLE:
-            raise InputError(f"rate_hz: {n:.3g} samples per gait cycle ({rate:.3g} Hz x period_s {period:.3g} s); "
-                             f"at least {MIN_SAMPLES_PER_CYCLE} (raise rate_hz or period_s)")
+            raise InputError(f"rate_hz: {n:.10g} samples per gait cycle ({rate:.10g} Hz x period_s {period:.10g} s); "
+                             f"at least {MIN_SAMPLES_PER_CYCLE} (raise rate_hz or period_s)")  # 7.9999999 read "8"
 
 
 @dataclass(frozen=True)

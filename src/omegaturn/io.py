@@ -52,15 +52,15 @@ IGNORED_KEYS = ("optimization", "metrics", "notes", "description")
 #: The ranges are :class:`~omegaturn.robot.Robot`'s checks (``tests/test_gait_files.py`` holds them
 #: to it); defaults are the paper's robot.
 ROBOT_FIELDS = (
-    ("link_length_m", "m", "[1e-306, 10]", 0.14, "length of each rigid link between yaw joints"),
-    ("link_width_m", "m", "[1e-306, link_length_m]", 0.05, "width of each link (self-collision)"),
+    ("link_length_m", "m", "[1e-150, 10]", 0.14, "length of each rigid link between yaw joints"),
+    ("link_width_m", "m", "[1e-150, link_length_m]", 0.05, "width of each link (self-collision)"),
     ("theta_max_deg", "deg", "(0, 180)", 90.0, "joint limit theta_max"),
     ("link_mass_kg", "kg", "[1e-306, 1000]", 0.2, "mass of each link (Coulomb motion does not depend on it)"),
     ("link_masses_kg", "kg", "N + 1 values in [1e-306, 1000]", None, "mass link by link, head first "
      "(overrides link_mass_kg)"),
-    ("link_lengths_m", "m", "N + 1 values in [1e-306, 10]", None, "length link by link, head first "
+    ("link_lengths_m", "m", "N + 1 values in [1e-150, 10]", None, "length link by link, head first "
      "(overrides link_length_m)"),
-    ("link_widths_m", "m", "N + 1 values in [1e-306, that link's length]", None, "width link by link "
+    ("link_widths_m", "m", "N + 1 values in [1e-150, that link's length]", None, "width link by link "
      "(overrides link_width_m)"),
     ("joint_limits_deg", "deg", "N values in (0, 180)", None, "limit joint by joint, joint 1 first "
      "(overrides theta_max_deg)"),

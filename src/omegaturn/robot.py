@@ -36,10 +36,14 @@ __all__ = [
 ]
 
 _DEG = np.pi / 180.0
-#: The smallest link length, width and mass accepted (m, kg): the solvers rescale loads and lengths
-#: to order one by a power of two (``quasistatic/scaling.py``), and below the normal floats
-#: (2.2e-308) that factor is not representable (1e-320 kg ended in an OverflowError).
+#: The smallest link mass accepted (kg): the solvers rescale loads to order one by a power of two
+#: (``quasistatic/scaling.py``), and near the subnormal floats (below 2.2e-308) that factor is not
+#: representable (1e-320 kg ended in an OverflowError).
 TINY = 1e-306
+#: The smallest link length and width accepted (m): areas and squared lengths in body lengths must
+#: stay normal floats (a body of 1e-170 m links squared to 0, a ZeroDivisionError in the turn
+#: planner; at 1e-162 m the swept area, a subnormal, came out 0.312 instead of 0.275 BL^2).
+TINY_LENGTH = 1e-150
 
 
 @dataclass(frozen=True)
@@ -107,22 +111,22 @@ class Robot:
 
         if self.link_lengths_m is not None:
             ls = per("link_lengths_m", self.link_lengths_m, n_links, "joints + 1")
-            ls = tuple(check_real(f"link_lengths_m[{k}]", v, TINY, 10.0)
+            ls = tuple(check_real(f"link_lengths_m[{k}]", v, TINY_LENGTH, 10.0)
                        for k, v in enumerate(ls))
             object.__setattr__(self, "link_lengths_m", ls)
             object.__setattr__(self, "link_length_m", float(np.mean(ls)))
         object.__setattr__(self, "link_length_m",
-                           check_real("link_length_m", self.link_length_m, TINY, 10.0))
+                           check_real("link_length_m", self.link_length_m, TINY_LENGTH, 10.0))
         lengths = self.lengths
         if self.link_widths_m is not None:
             ws = per("link_widths_m", self.link_widths_m, n_links, "joints + 1")
-            ws = tuple(check_real(f"link_widths_m[{k}]", v, TINY, float(lengths[k]))
+            ws = tuple(check_real(f"link_widths_m[{k}]", v, TINY_LENGTH, float(lengths[k]))
                        for k, v in enumerate(ws))
             object.__setattr__(self, "link_widths_m", ws)
             object.__setattr__(self, "link_width_m", float(np.mean(ws)))
         else:
             object.__setattr__(self, "link_width_m",
-                               check_real("link_width_m", self.link_width_m, TINY,
+                               check_real("link_width_m", self.link_width_m, TINY_LENGTH,
                                           float(lengths.min())))
         if self.joint_limits is not None:
             js = per("joint_limits_deg", self.joint_limits, self.n_joints, "one per joint")

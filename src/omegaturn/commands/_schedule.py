@@ -28,6 +28,8 @@ def mujoco_schedule_command(args, env, sim, model) -> int:
     qs = simulate_schedule(sched, robot)
     if not qs.converged:
         raise NotConvergedError(qs.message)
+    if not qs.resolved:  # the quasi-static prediction the trials are compared with depends on the step
+        sys.stderr.write(f"omegaturn: warning: the quasi-static prediction is {qs.message}\n")
     rows = []
     for k in range(args.trials):
         r = run_schedule_mujoco(sched, robot, env, model=model, sim=sim, seed=args.seed + k)
@@ -83,6 +85,8 @@ def simulate_schedule_command(args) -> int:
               f"{chk.min_clearance_m * 100:.2f} cm (fine grid of {chk.n_grid} phases)")
     if not res.converged:
         raise NotConvergedError(res.message)
+    if not res.resolved:  # its numbers depend on the time step: say so (they were printed silently)
+        sys.stderr.write(f"omegaturn: warning: {res.message}\n")
     if not chk.ok:
         sys.stderr.write("omegaturn: warning: the schedule breaks the joint limit or collides with itself\n")
     return 0

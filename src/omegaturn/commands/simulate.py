@@ -104,6 +104,8 @@ def run(args) -> int:
               f"(min clearance {m['min_clearance_m'] * 100:.1f} cm)")
     if not res.converged:
         raise NotConvergedError(res.message)
+    if not res.resolved:  # its numbers depend on the time step (refine=False or max_steps): say so
+        sys.stderr.write(f"omegaturn: warning: {res.message}\n")
     if not m["joint_limit_ok"]:
         sys.stderr.write("omegaturn: warning: the gait exceeds the joint limit theta_max\n")
     if m["self_collision"]:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 ORDER = 41
 
 from ._common import (_ArgError, add_output_arg, add_robot_args, add_solver_args, int_arg, names_arg, only_with,
@@ -11,8 +13,9 @@ from ._common import (_ArgError, add_output_arg, add_robot_args, add_solver_args
 def _angle_arg(text: str) -> float:
     """``--angle``: a number in [-36000, 36000] deg, not 0 (no turn to plan)."""
     v = real_arg("--angle", -36000.0, 36000.0, unit="deg")(text)
-    if abs(v) < 1e-9:
-        raise _ArgError("0 needs no turn; give a non-zero angle in [-36000, 36000] deg")
+    if abs(math.radians(v)) < 1e-9:  # the planner's own threshold (turn_by_angle), in radians
+        raise _ArgError(f"{v:g} needs no turn; give a non-zero angle in [-36000, 36000] deg, at least "
+                        f"{math.degrees(1e-9):.2g} deg in magnitude")
     return v
 
 

@@ -187,6 +187,10 @@ def _check_requirements(problem: Problem):
     if C[W:].min() < 0:
         from .problem import SAFETY_M
         m = gait_margins(straight, problem.robot, n_phase=64)
+        if m.clearance < SAFETY_M:  # the robot itself is below the margin: the flag is not the cause
+            raise InputError(f"link_length_m: {problem.robot.link_length_m:g} m links leave the straight body a "
+                             f"self-collision clearance of {m.clearance:.3g} m, below the search's safety margin "
+                             f"{SAFETY_M:g} m; the optimizer takes robots whose clearance exceeds it")
         raise InputError(f"min_clearance_m: {s.min_clearance_m:g} m admits no gait: it must stay below "
                          f"{m.clearance - SAFETY_M:.4g} m (the straight body's clearance {m.clearance:.4g} m, less the "
                          f"search's safety margin {SAFETY_M:g} m)")

@@ -150,9 +150,9 @@ class _Turner:
     def simulate(self, sched, solver=None):
         self.count[0] += 1
         res = simulate_schedule(sched, self.robot, self.medium, self.solver if solver is None else solver)
-        if not res.converged:
+        if not res.converged or not res.resolved:  # a heading that depends on the time step is no answer
             from ..quasistatic import NotConvergedError
-            raise NotConvergedError(res.message)
+            raise NotConvergedError(res.message.replace("converged but under-resolved", "under-resolved"))
         return res
 
     def heading(self, res) -> float:
@@ -201,7 +201,8 @@ def turn_by_angle(angle: float, gait, robot: Robot, medium: ForceLaw | None = No
     """
     angle = check_real("angle_deg", angle, -200 * math.pi, 200 * math.pi, scale=180 / math.pi, unit="deg")
     if abs(angle) < 1e-9:
-        raise InputError("angle_deg: 0 needs no turn; give a non-zero angle")
+        raise InputError(f"angle_deg: {math.degrees(angle):.3g} deg needs no turn; give a non-zero angle of at least "
+                         f"{math.degrees(1e-9):.2g} deg in magnitude")
     max_cycles = check_int("max_cycles", max_cycles, 1, 10000)
     for lay in layouts:
         if lay not in LAYOUTS:
