@@ -59,7 +59,6 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message):  # one line, exit 2, no usage dump
         # argparse's own messages quote the value in full ("invalid choice: '...'"): cut as show() does
-        import re
         message = re.sub(r"'([^'\n]{60})[^'\n]+'", r"'\1...'", message).replace("\n", "\\n")
         sys.stderr.write(f"omegaturn: error: {message}\n")
         raise SystemExit(EXIT_INPUT)

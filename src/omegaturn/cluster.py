@@ -25,7 +25,8 @@ local runs, :func:`omegaturn.sim.run_trials`), ``with using(cluster):`` makes th
 default of every :func:`~omegaturn._jobs.run_jobs` call inside the block that names none.
 
 Addresses (:func:`parse_address`): ``tcp://HOST:PORT`` (or ``ws://``, ``inproc://``; not
-``tls://``, ``wss://`` or ``ucx://``, which need certificates or UCX) is an existing scheduler, e.g. one started by ``dask scheduler`` or by dask-jobqueue;
+``tls://``, ``wss://`` or ``ucx://``, which need certificates or UCX) is an existing scheduler,
+e.g. one started by ``dask scheduler`` or by dask-jobqueue;
 ``local[:N]`` starts a ``LocalCluster`` of N single-threaded worker processes on this machine
 (default: the cores this process may use), stopped when the block ends.
 """

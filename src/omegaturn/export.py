@@ -265,7 +265,7 @@ def joint_commands(gait: Gait, settings: CommandSettings = CommandSettings()) ->
     return JointCommands(t, out, tuple(names), vel, settings.rate_hz)
 
 
-def check_joint_limits(cmds: JointCommands, robot, layout: str = "yaw-pitch") -> None:
+def check_joint_limits(cmds: JointCommands, robot, layout: str = "pitch-yaw") -> None:
     """Refuse (InputError, one line) joint commands beyond the robot's limits: each yaw joint against
     its own limit, every other joint (pitch) against the smallest (``theta_max``). What ``omegaturn
     export`` and the explorer's download send to servos passes through here.
@@ -276,12 +276,11 @@ def check_joint_limits(cmds: JointCommands, robot, layout: str = "yaw-pitch") ->
         The commands (rad).
     robot : Robot
         Its joint limits.
-    layout : {"yaw", "yaw-pitch"}
-        ``CommandSettings.layout`` of the commands (``yaw-pitch``: yaw joints at the even columns).
+    layout : {"pitch-yaw", "yaw"}
+        ``CommandSettings.layout`` of the commands (``pitch-yaw``: the yaw joints in the columns
+        0, 2, 4, ...).
     """
     import math
-
-    import numpy as np
     angles = np.abs(np.asarray(cmds.angles, dtype=float))
     yaw = angles if layout == "yaw" else angles[:, 0::2]
     over = [i for i, (a, lim) in enumerate(zip(yaw.max(axis=0), robot.limits), 1) if a > lim + 1e-9]

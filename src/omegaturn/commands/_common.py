@@ -73,14 +73,25 @@ def real_arg(flag: str, lo: float = -math.inf, hi: float = math.inf, *, lo_open:
     return parse
 
 
+def cache_at(path, name: str = "cache"):
+    """The :class:`~omegaturn._jobs.Cache` in folder ``path``, the folder checked (created) before
+    any work: one line naming ``name`` when it cannot be used (a file there, not writable)."""
+    from .._fsio import check_output_dir
+    from .._jobs import Cache
+    return Cache(check_output_dir(path, name=name))
+
+
 def cache_from_args(args, flag: str = "--cache"):
     """The :class:`~omegaturn._jobs.Cache` of ``--cache DIR`` (None for ``none``), its folder checked
     (created) before any work: one line naming the flag when it cannot be used."""
-    from .._fsio import check_output_dir
-    from .._jobs import Cache
-    if args.cache == "none":
-        return None
-    return Cache(check_output_dir(args.cache, name=flag))
+    return None if args.cache == "none" else cache_at(args.cache, flag)
+
+
+def check_mp4_writer(path, flag: str) -> None:
+    """An ``.mp4`` output needs ffmpeg on the PATH: checked before any work (one line naming ``flag``)."""
+    import shutil
+    if path and str(path).lower().endswith(".mp4") and shutil.which("ffmpeg") is None:
+        raise InputError(f"{flag}: writing .mp4 needs ffmpeg on the PATH; give a .gif file")
 
 
 def warn_line(line: str) -> None:

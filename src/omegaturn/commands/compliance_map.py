@@ -94,9 +94,8 @@ def run(args) -> int:
     out = folder.path
     workers = check_workers(args)
     robot = robot_spec_from_args(args)
-    from .._fsio import check_output_dir
-    from .._jobs import Cache
-    cache = Cache(check_output_dir(out / "cache", name="cache"))  # before any trial, as the outputs
+    from ._common import cache_at
+    cache = cache_at(out / "cache")  # before any trial, as the outputs
     with progress_bar("compliance map", enabled=not args.no_progress) as bar, scheduler_from_args(args) as scheduler:
         res = compliance_map(maps=args.maps, grid=grid, quick=args.quick, seed=args.seed, workers=workers,
                              progress=bar or False, cache=cache, scheduler=scheduler, robot=robot,

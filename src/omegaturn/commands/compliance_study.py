@@ -95,9 +95,8 @@ def run(args) -> int:
     sim = sim_from_args(args, args.cycles)
     model = model_from_args(args)
     control = control_from_args(args, True)
-    from .._fsio import check_output_dir
-    from .._jobs import Cache
-    cache = Cache(check_output_dir(out / "cache", name="cache"))  # before any trial, as the outputs
+    from ._common import cache_at
+    cache = cache_at(out / "cache")  # before any trial, as the outputs
     with progress_bar("compliance study", enabled=not args.no_progress) as bar, \
             scheduler_from_args(args) as scheduler:
         res = compliance_study(spacings_bl=args.spacings, trials=args.trials, cycles=args.cycles, seed=args.seed,

@@ -234,11 +234,9 @@ def _notes(ts, sim):
 def _check_writers(args) -> None:
     """What the animation and video writers need, before any physics (they failed after the trial,
     its other outputs written): ffmpeg for an .mp4, a renderer for --video."""
-    import shutil
+    from ._common import check_mp4_writer
     for flag in ("animate", "video"):
-        path = getattr(args, flag)
-        if path and path.lower().endswith(".mp4") and shutil.which("ffmpeg") is None:
-            raise InputError(f"--{flag}: writing .mp4 needs ffmpeg on the PATH; give a .gif file")
+        check_mp4_writer(getattr(args, flag), f"--{flag}")
     if args.video:
         from ..sim.render import check_renderer
         check_renderer()

@@ -7,8 +7,8 @@ ORDER = 10
 import json
 import sys
 
-from ._common import (FIGURE_SUFFIXES, add_robot_args, add_solver_args, int_arg, output_path, robot_from_args,
-                      save_result)
+from ._common import (FIGURE_SUFFIXES, add_robot_args, add_solver_args, check_mp4_writer, int_arg, output_path,
+                      robot_from_args, save_result)
 
 ANIMATION_SUFFIXES = (".gif", ".mp4")
 
@@ -40,11 +40,7 @@ def _check_outputs(args):
         output_path(args.frames, flag="--frames", suffixes=FIGURE_SUFFIXES)
     if args.animate is not None:
         output_path(args.animate, flag="--animate", suffixes=ANIMATION_SUFFIXES)
-        if args.animate.lower().endswith(".mp4"):
-            import shutil
-            if shutil.which("ffmpeg") is None:
-                from .._validate import InputError
-                raise InputError("--animate: writing .mp4 needs ffmpeg on the PATH; give a .gif file")
+        check_mp4_writer(args.animate, "--animate")
 
 
 def _optimized_elsewhere(path, law) -> str | None:

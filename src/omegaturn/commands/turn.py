@@ -12,10 +12,11 @@ from ._common import (_ArgError, add_output_arg, add_robot_args, add_solver_args
 
 def _angle_arg(text: str) -> float:
     """``--angle``: a number in [-36000, 36000] deg, not 0 (no turn to plan)."""
+    from ..planning.turn import MIN_TURN_RAD  # the planner's own threshold, in radians
     v = real_arg("--angle", -36000.0, 36000.0, unit="deg")(text)
-    if abs(math.radians(v)) < 1e-9:  # the planner's own threshold (turn_by_angle), in radians
+    if abs(math.radians(v)) < MIN_TURN_RAD:
         raise _ArgError(f"{v:g} needs no turn; give a non-zero angle in [-36000, 36000] deg, at least "
-                        f"{math.degrees(1e-9):.2g} deg in magnitude")
+                        f"{math.degrees(MIN_TURN_RAD):.2g} deg in magnitude")
     return v
 
 

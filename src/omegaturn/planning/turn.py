@@ -45,6 +45,8 @@ LAYOUTS = ("partial last", "partial first", "uniform")
 #: Swept areas within this fraction of the smallest are a tie (rasterized at body length / 200,
 #: a turn and its mirror image differ by up to 0.3 %).
 AREA_RTOL = 0.01
+#: Smallest heading change asked of :func:`turn_by_angle` (rad); the command line holds --angle to it.
+MIN_TURN_RAD = 1e-9
 
 
 @dataclass(frozen=True)
@@ -200,9 +202,9 @@ def turn_by_angle(angle: float, gait, robot: Robot, medium: ForceLaw | None = No
         With ``error_rad`` from the simulation of the final schedule.
     """
     angle = check_real("angle_deg", angle, -200 * math.pi, 200 * math.pi, scale=180 / math.pi, unit="deg")
-    if abs(angle) < 1e-9:
+    if abs(angle) < MIN_TURN_RAD:
         raise InputError(f"angle_deg: {math.degrees(angle):.3g} deg needs no turn; give a non-zero angle of at least "
-                         f"{math.degrees(1e-9):.2g} deg in magnitude")
+                         f"{math.degrees(MIN_TURN_RAD):.2g} deg in magnitude")
     max_cycles = check_int("max_cycles", max_cycles, 1, 10000)
     for lay in layouts:
         if lay not in LAYOUTS:

@@ -62,7 +62,7 @@ def power_of_two_inverse(x: float, limit: float = RANGE) -> float:
     if x < sys.float_info.min:  # subnormal: 2^-e would overflow (the inputs' checks stop at 1e-306)
         from .._validate import InputError
         raise InputError(f"a load or length scale of {x:.3g} is below {sys.float_info.min:.3g}: the solvers "
-                         f"cannot rescale it to order one (give masses, lengths and media above 1e-306)")
+                         f"cannot rescale it to order one (masses and media above 1e-306, lengths above 1e-150 m)")
     return math.ldexp(1.0, -math.frexp(x)[1])
 
 

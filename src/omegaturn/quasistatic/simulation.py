@@ -217,7 +217,8 @@ class SimulationResult:
         Mean centre-of-mass displacement per cycle (m).
     resolved : bool
         False when the body turns more than ``solver.max_step_turn``, or a joint moves more than
-        ``solver.max_step_joint``, in one time step.
+        ``solver.max_step_joint``, in one time step, or the rotation per cycle changed by more than
+        ``solver.resolution_limit`` from half the time steps (at ``solver.max_steps``).
     max_step_turn_rad : float
         Largest body rotation in one time step (rad).
     max_step_joint_rad : float

@@ -19,18 +19,23 @@ from .scene import build_scene
 __all__ = ["render_video"]
 
 
-def check_renderer() -> None:
-    """InputError (one line) when MuJoCo cannot render here (no display, EGL or OSMesa): checked
-    before a trial runs, not after its physics (``mujoco --video``)."""
-    mujoco = mujoco_module()
+def _renderer(mujoco, model, height: int, width: int):
+    """``mujoco.Renderer`` of ``model``, or InputError (one line) where MuJoCo cannot render here."""
     import warnings
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # GLFW warns before failing without a display
-            mujoco.Renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), height=16, width=16).close()
+            return mujoco.Renderer(model, height=height, width=width)
     except Exception as e:  # no display / no EGL / no OSMesa
         raise InputError(f"video: MuJoCo cannot render here ({type(e).__name__}: {e}); set MUJOCO_GL=egl or "
                          "osmesa where available, or use the matplotlib animation") from None
+
+
+def check_renderer() -> None:
+    """InputError (one line) when MuJoCo cannot render here (no display, EGL or OSMesa): checked
+    before a trial runs, not after its physics (``mujoco --video``)."""
+    mujoco = mujoco_module()
+    _renderer(mujoco, mujoco.MjModel.from_xml_string("<mujoco/>"), 16, 16).close()
 
 
 def render_video(result, path, *, fps: int = 20, max_frames: int = 200, width: int = 640,
@@ -55,14 +60,7 @@ def render_video(result, path, *, fps: int = 20, max_frames: int = 200, width: i
     scene = build_scene(result.gait, result.robot, result.environment, model=result.model,
                         sim=result.settings, control=result.control, seed=result.seed)
     m, d = scene.model, scene.data
-    import warnings
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # GLFW warns before failing without a display
-            renderer = mujoco.Renderer(m, height=height, width=width)
-    except Exception as e:  # no display / no EGL / no OSMesa
-        raise InputError(f"video: MuJoCo cannot render here ({type(e).__name__}: {e}); set MUJOCO_GL=egl or "
-                         "osmesa where available, or use the matplotlib animation") from None
+    renderer = _renderer(mujoco, m, height, width)
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
     cam.elevation, cam.azimuth = -60.0, 90.0

@@ -303,7 +303,7 @@ def row_numbers(task: TurnTask, gait, robot: Robot) -> dict:
     robot : Robot
         The robot.
     """
-    budget = optimizer_budget(task.quick, task.medium, "offset" if task.family == "offset" else "two-wave")
+    budget = optimizer_budget(task.quick, task.medium, task.family)
     return gait_numbers(gait, robot, parse_medium(task.medium), budget.verify_samples)
 
 
@@ -367,7 +367,7 @@ def verify_row(task: TurnTask, row) -> str | None:
         if row["feasible"] is not True:
             return "holds a rotation but says its gait is infeasible"
         gait, robot = gait_from_dict(row["gait"], robot=task.robot)
-        budget = optimizer_budget(task.quick, task.medium, "offset" if task.family == "offset" else "two-wave")
+        budget = optimizer_budget(task.quick, task.medium, task.family)
         return (gait_misfits(gait, robot, family=task.family, robot_wanted=task.robot, k_f=task.k_f, k_o=task.k_o)
                 or numbers_differ(row, fresh := row_numbers(task, gait, robot)) or margins_fail(fresh["margins"], budget))
     except (KeyError, TypeError, ValueError, AttributeError) as e:
